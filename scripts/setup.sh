@@ -1,0 +1,49 @@
+#!/usr/bin/env bash
+# Idempotent setup for a fresh Debian 12 machine: apt packages + a pinned venv in .venv.
+# Re-running is cheap: each step checks for what it installs first.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$(pwd)
+VENV=${VENV:-$ROOT/.venv}
+STAMP=$VENV/.setup-stamp
+
+APT_PKGS=(verilator gcc-riscv64-unknown-elf binutils-riscv64-unknown-elf libevent-dev
+          libjson-c-dev zlib1g-dev build-essential iverilog tshark iproute2 python3-venv)
+
+need_apt=()
+for p in "${APT_PKGS[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || need_apt+=("$p")
+done
+if [ ${#need_apt[@]} -gt 0 ]; then
+  echo "[setup] apt: installing ${need_apt[*]}"
+  if [ "$(id -u)" != 0 ]; then
+    SUDO=sudo; command -v sudo >/dev/null || { echo "[setup] ERROR: need root (or sudo) to install: ${need_apt[*]}" >&2; exit 1; }
+  else SUDO=; fi
+  export DEBIAN_FRONTEND=noninteractive
+  # tshark asks whether non-root users may capture: answer no, unattended.
+  echo "wireshark-common wireshark-common/install-setuid boolean false" | $SUDO debconf-set-selections
+  $SUDO apt-get -o DPkg::Lock::Timeout=600 update -qq
+  $SUDO apt-get -o DPkg::Lock::Timeout=600 install -y -qq --no-install-recommends "${need_apt[@]}" \
+    || { echo "[setup] ERROR: apt-get could not install: ${need_apt[*]}" >&2; exit 1; }
+fi
+
+for tool in verilator riscv64-unknown-elf-gcc iverilog tshark; do
+  command -v "$tool" >/dev/null || { echo "[setup] ERROR: '$tool' missing after apt install" >&2; exit 1; }
+done
+
+PY=${PYTHON:-python3}
+if [ ! -x "$VENV/bin/python" ]; then
+  echo "[setup] creating venv $VENV"
+  "$PY" -m venv "$VENV" || { echo "[setup] ERROR: '$PY -m venv' failed (python3-venv missing?)" >&2; exit 1; }
+fi
+REQ=$ROOT/requirements.txt
+if [ ! -f "$STAMP" ] || [ "$REQ" -nt "$STAMP" ] || [ "$ROOT/pyproject.toml" -nt "$STAMP" ]; then
+  echo "[setup] pip: installing pinned packages from requirements.txt"
+  "$VENV/bin/python" -m pip install -q --upgrade pip==24.3.1
+  "$VENV/bin/python" -m pip install -q -r "$REQ" \
+    || { echo "[setup] ERROR: pip could not install requirements.txt" >&2; exit 1; }
+  "$VENV/bin/python" -m pip install -q --no-deps -e "$ROOT" \
+    || { echo "[setup] ERROR: pip could not install the project itself" >&2; exit 1; }
+  touch "$STAMP"
+fi
+echo "[setup] ok: $("$VENV/bin/python" -c 'import amaranth, litex, migen; print("amaranth", amaranth.__version__)')"

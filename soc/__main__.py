@@ -1,0 +1,161 @@
+"""``python -m soc``: build the Roboy SoC for the DE10-Nano or run it in Verilator.
+
+  python -m soc build --target de10nano [--estimate]   Quartus project + firmware
+  python -m soc build --target sim                     Verilator model + firmware
+  python -m soc sim [--prebuilt] [--port 2345]         run the simulation, console on TCP
+  python -m soc demo                                   build, boot and script a console session
+  python -m soc estimate                               Yosys resource estimate of a de10nano build
+"""
+import argparse
+import os
+import sys
+import time
+
+from soc.base import REPO
+from soc.pins import PinError, plan_pins
+
+TARGETS = ("de10nano", "sim")
+
+
+def _range(lo, hi, what):
+    def parse(text):
+        try:
+            v = int(text, 0)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{what} must be an integer, not {text!r}")
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{what} must be in {lo}..{hi}, not {v}")
+        return v
+    return parse
+
+
+def _port(text):
+    return _range(1024, 65535, "--port")(text)
+
+
+def _default_out(target):
+    return os.path.join(REPO, "build", target)
+
+
+def cmd_build(args):
+    out = args.out or _default_out(args.target)
+    if args.target == "de10nano":
+        try:
+            plan = plan_pins(spi_buses=args.spi_buses, boards_per_bus=args.boards_per_bus,
+                             sensors=args.sensors, ethernet=args.ethernet,
+                             esp_bridge=args.esp_bridge, overrides=args.pin)
+        except PinError as e:
+            sys.exit(f"error: {e}")
+        from targets import de10nano
+        de10nano.build(out, plan, uart_baudrate=args.baud, run_quartus=args.quartus)
+        print(f"[de10nano] wrote {out}/gateware/terasic_de10nano.{{qsf,sdc,v}}, {out}/csr.json, "
+              f"{out}/csr.csv, {out}/docs/registers.md, {out}/pinout.md, "
+              f"{out}/software/firmware/firmware.bin")
+        if args.estimate:
+            from soc.estimate import estimate, format_report
+            print(format_report(estimate(os.path.join(out, "gateware"), de10nano.BUILD_NAME)))
+    else:
+        if args.pin or args.ethernet or args.esp_bridge or args.spi_buses or args.sensors:
+            sys.exit("error: --pin/--ethernet/--esp-bridge/--spi-buses/--sensors plan DE10-Nano "
+                     "header pins; the sim target has no board I/O")
+        if args.estimate:
+            sys.exit("error: --estimate needs --target de10nano")
+        from targets import sim
+        sim.build(out)
+
+
+def cmd_sim(args):
+    from targets import sim
+    out = args.out or _default_out("sim")
+    if not args.prebuilt:
+        sim.build(out)
+    elif not os.path.exists(os.path.join(out, "gateware", "obj_dir", "Vsim")):
+        sys.exit(f"error: --prebuilt: no Verilator model in {out}/gateware/obj_dir; "
+                 f"run `python -m soc sim` once without --prebuilt")
+    print(f"[sim] starting; console: litex_term socket://127.0.0.1:{args.port}  (Ctrl-C stops)")
+    p = sim.run(out, uart_port=args.port, max_cycles=args.max_cycles)
+    try:
+        sys.exit(p.wait())
+    except KeyboardInterrupt:
+        p.terminate()
+        p.wait()
+
+
+def cmd_demo(args):
+    from soc.console import SimConsole
+    from targets import sim
+    out = args.out or _default_out("sim")
+    if not args.prebuilt:
+        sim.build(out)
+    t0 = time.time()
+    with SimConsole(out, port=args.port) as con:
+        print(f"[demo] firmware prompt after {time.time() - t0:.2f} s wall time")
+        for cmd in ("version", "help", "uptime", "regs timestamp", "uptime"):
+            print(f"roboy> {cmd}")
+            print(con.command(cmd), end="")
+    print("[demo] done")
+
+
+def cmd_estimate(args):
+    from soc.estimate import estimate, format_report
+    from targets.de10nano import BUILD_NAME
+    out = args.out or _default_out("de10nano")
+    try:
+        print(format_report(estimate(os.path.join(out, "gateware"), BUILD_NAME)))
+    except FileNotFoundError as e:
+        sys.exit(f"error: {e}")
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m soc", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="cmd", required=True)
+
+    b = sub.add_parser("build", help="generate gateware + firmware for a target")
+    b.add_argument("--target", required=True, choices=TARGETS, help="de10nano or sim")
+    b.add_argument("--out", help="build folder (default build/<target>)")
+    b.add_argument("--spi-buses", type=_range(0, 8, "--spi-buses"), default=0,
+                   help="MyoControl SPI buses on the GPIO headers (0..8)")
+    b.add_argument("--boards-per-bus", type=_range(1, 16, "--boards-per-bus"), default=1,
+                   help="motor boards (slave selects) per SPI bus (1..16)")
+    b.add_argument("--sensors", type=_range(0, 64, "--sensors"), default=0,
+                   help="lighthouse sensor inputs (0..64)")
+    b.add_argument("--ethernet", action="store_true", help="RMII PHY on GPIO_1[0..9]")
+    b.add_argument("--esp-bridge", action="store_true", help="ESP8266 SPI bridge pins")
+    b.add_argument("--pin", action="append", default=[], metavar="SIGNAL=HEADER:INDEX",
+                   help="place a signal on a header pin, e.g. myo0_sck=gpio0:5 (repeatable)")
+    b.add_argument("--baud", type=_range(9600, 3_000_000, "--baud"), default=115200,
+                   help="console UART baud rate (de10nano)")
+    b.add_argument("--estimate", action="store_true",
+                   help="after generating, estimate LUTs/FFs/M10K/DSP with Yosys")
+    q = b.add_mutually_exclusive_group()
+    q.add_argument("--quartus", dest="quartus", action="store_true", default=None,
+                   help="run Quartus (fails if quartus_sh is not on PATH)")
+    q.add_argument("--no-quartus", dest="quartus", action="store_false",
+                   help="stop before synthesis even if Quartus is installed")
+    b.set_defaults(fn=cmd_build)
+
+    s = sub.add_parser("sim", help="build (or reuse) and run the Verilator simulation")
+    s.add_argument("--out", help="build folder (default build/sim)")
+    s.add_argument("--port", type=_port, default=2345, help="console TCP port on 127.0.0.1")
+    s.add_argument("--prebuilt", action="store_true", help="run the existing build as it is")
+    s.add_argument("--max-cycles", type=_range(0, 2**63, "--max-cycles"), default=0,
+                   help="stop after this many sys-clock cycles (0 = run until Ctrl-C)")
+    s.set_defaults(fn=cmd_sim)
+
+    d = sub.add_parser("demo", help="build the sim, boot it and run console commands")
+    d.add_argument("--out", help="build folder (default build/sim)")
+    d.add_argument("--port", type=_port, default=2345, help="console TCP port on 127.0.0.1")
+    d.add_argument("--prebuilt", action="store_true", help="reuse the existing build")
+    d.set_defaults(fn=cmd_demo)
+
+    e = sub.add_parser("estimate", help="Yosys resource estimate of an existing de10nano build")
+    e.add_argument("--out", help="build folder (default build/de10nano)")
+    e.set_defaults(fn=cmd_estimate)
+
+    args = p.parse_args(argv)
+    args.fn(args)
+
+
+if __name__ == "__main__":
+    main()

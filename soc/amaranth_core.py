@@ -1,0 +1,109 @@
+"""Turn an Amaranth ``wiring.Component`` into a LiteX module.
+
+The component is converted to Verilog (one file per instance, module name = instance name),
+instantiated with ``migen.Instance`` and given one CSR per register of its
+:class:`cores.regmap.RegisterMap`.  The CSR packing (``CSRField`` from bit 0 up) is the same
+as the component's ``csr`` port packing (``lib.data.StructLayout`` from bit 0 up), so ports
+line up bit for bit.  Every other port must be connected by the caller (``ios``) or is
+exposed in :attr:`AmaranthCore.ports` for wiring to other modules; nothing is left floating
+silently.
+"""
+import os
+import re
+
+from amaranth.back import verilog
+from amaranth.lib import wiring
+from migen import ClockSignal, Instance, ResetSignal, Signal
+from litex.gen import LiteXModule
+from litex.soc.interconnect.csr import AutoCSR, CSRField, CSRStatus, CSRStorage
+
+__all__ = ["AmaranthCore", "component_ports"]
+
+
+def component_ports(component):
+    """``{verilog_port_name: (direction, width)}`` of a component, ``direction`` "i"/"o"."""
+    ports = {}
+    for path, member, value in component.signature.flatten(component):
+        name = "__".join(str(p) for p in path)
+        direction = "o" if member.flow == wiring.Out else "i"
+        ports[name] = (direction, len(value.as_value() if hasattr(value, "as_value") else value))
+    return ports
+
+
+def _csr_fields(reg):
+    return [CSRField(f.name, size=f.width, offset=lsb, reset=f.reset, description=f.desc or f.name,
+                     values=[(str(v), k) for k, v in f.values.items()] or None)
+            for f, lsb in reg.offsets()]
+
+
+class AmaranthCore(LiteXModule, AutoCSR):
+    """LiteX wrapper of one Amaranth component instance.
+
+    Parameters
+    ----------
+    platform : litex platform (``add_source`` is called on it)
+    component : ``wiring.Component`` with a ``regmap`` attribute and a ``csr`` member
+    name : str, the instance name; also the Verilog module name and the CSR prefix
+    out_dir : str, where the Verilog goes (build output)
+    ios : dict, Verilog port name (e.g. ``"spi__sck"``) -> migen Signal / pad to connect
+    """
+
+    def __init__(self, platform, component, name, out_dir, ios=None):
+        if not re.match(r"^[a-z][a-z0-9_]*$", name):
+            raise ValueError(f"instance name {name!r} must be lower_snake_case")
+        regmap = getattr(component, "regmap", None)
+        ios = dict(ios or {})
+        ports = component_ports(component)
+        unknown = sorted(set(ios) - set(ports))
+        if unknown:
+            raise ValueError(f"{name}: no such ports {unknown}; the component has {sorted(ports)}")
+
+        os.makedirs(out_dir, exist_ok=True)
+        text = verilog.convert(component, name=name, emit_src=False)
+        self.verilog_file = os.path.join(out_dir, f"{name}.v")
+        with open(self.verilog_file, "w") as f:
+            f.write(text)
+        platform.add_source(self.verilog_file)
+        header = text[text.index(f"module {name}("):]
+        header = header[:header.index(");")]
+        has = set(re.findall(r"\b(\w+)\b", header))
+
+        params = {}
+        if "clk" in has:
+            params["i_clk"] = ClockSignal("sys")
+        if "rst" in has:
+            params["i_rst"] = ResetSignal("sys")
+
+        csr_ports = set()
+        if regmap is not None:
+            for reg in regmap:
+                kind = CSRStorage if reg.access == "rw" else CSRStatus
+                args = dict(name=reg.name, description=reg.desc or reg.name)
+                if reg.plain:
+                    csr = kind(reg.width, reset=reg.reset, **args) if kind is CSRStorage \
+                        else kind(reg.width, **args)
+                else:
+                    csr = kind(fields=_csr_fields(reg), **args)
+                setattr(self, reg.name, csr)
+                if reg.access == "rw":
+                    params[f"i_csr__{reg.name}"] = csr.storage
+                    csr_ports.add(f"csr__{reg.name}")
+                    if reg.strobe:
+                        params[f"i_csr__{reg.name}_stb"] = csr.re
+                        csr_ports.add(f"csr__{reg.name}_stb")
+                else:
+                    params[f"o_csr__{reg.name}"] = csr.status
+                    csr_ports.add(f"csr__{reg.name}")
+        missing = sorted(p for p in ports if p.startswith("csr__") and p not in csr_ports)
+        if missing:
+            raise ValueError(f"{name}: csr ports {missing} are not in the component's regmap")
+
+        # Ports not given by the caller become signals others can wire up (self.ports[...]).
+        self.ports = {}
+        for port, (direction, width) in ports.items():
+            if port in csr_ports:
+                continue
+            sig = ios[port] if port in ios else Signal(width, name=f"{name}_{port}")
+            self.ports[port] = sig
+            params[f"{direction}_{port}"] = sig
+        self.specials += Instance(name, **params)

@@ -1,0 +1,68 @@
+"""The SoC common to every target: VexRiscv running the project firmware from ROM, and the
+project's Amaranth cores.  Targets add their platform, CRG and I/O.
+
+Why the firmware sits in ROM instead of LiteX's BIOS: the BIOS' serial-boot attempt waits a
+quarter of a simulated second (12.5 M cycles, ~10 s of Verilator time) on every boot, and its
+memory test overwrites a preloaded main RAM.  The firmware in ROM boots to its prompt at once
+on both targets; LiteX's builder still compiles the BIOS libraries it links against.
+"""
+import os
+
+from litex.soc.integration.common import get_mem_data
+from litex.soc.integration.soc_core import SoCCore
+
+from cores.timestamp import Timestamp
+from soc.amaranth_core import AmaranthCore
+from soc.docs import write_c_headers, write_register_docs
+
+__all__ = ["RoboySoC", "REPO", "FIRMWARE_DIR", "CORE_REGMAPS"]
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FIRMWARE_DIR = os.path.join(REPO, "software", "firmware")
+SYS_CLK_HZ = 50_000_000          # every target: the cores' timing is defined at 50 MHz
+ROM_SIZE = 0x10000               # firmware code; shrunk to the image size when initialised
+SRAM_SIZE = 0x8000               # firmware data, bss and stack
+
+
+class RoboySoC(SoCCore):
+    """SoCCore + firmware + cores.  ``out_dir`` is the build folder (Verilog of the cores)."""
+
+    def __init__(self, platform, out_dir, ident, **kwargs):
+        self.out_dir = out_dir
+        SoCCore.__init__(self, platform, SYS_CLK_HZ, ident=ident, cpu_type="vexriscv",
+                         integrated_rom_size=ROM_SIZE, integrated_sram_size=SRAM_SIZE, **kwargs)
+        self.amaranth_cores = {}
+        self.add_amaranth_core("timestamp", Timestamp(SYS_CLK_HZ))
+
+    def add_amaranth_core(self, name, component, ios=None):
+        core = AmaranthCore(self.platform, component, name, os.path.join(self.out_dir, "amaranth"), ios)
+        setattr(self, name, core)
+        self.amaranth_cores[name] = (component, core)
+        return core
+
+    @property
+    def regmaps(self):
+        return {name: comp.regmap for name, (comp, _) in self.amaranth_cores.items()}
+
+    def do_finalize(self):
+        super().do_finalize()
+        # After LiteX's builder may have wiped software/ and before the firmware compiles.
+        write_c_headers(self.regmaps, os.path.join(self.out_dir, "software", "include"))
+
+    # Called by LiteX's Builder after the software (BIOS + firmware package) is compiled.
+    def init_mems(self, **kwargs):
+        fw = os.path.join(self.out_dir, "software", "firmware", "firmware.bin")
+        if not os.path.isfile(fw):
+            raise FileNotFoundError(f"firmware image {fw} was not built")
+        data = get_mem_data(fw, data_width=32, endianness=self.cpu.endianness)
+        self.init_rom("rom", contents=data, auto_size=True)
+
+
+def finish_build(soc, out_dir):
+    """Steps after LiteX's builder: register docs (need csr.json addresses)."""
+    return write_register_docs(soc.regmaps, out_dir)
+
+
+def add_firmware(builder):
+    """Register the firmware as a software package of the builder (compiled with the BIOS)."""
+    builder.add_software_package("firmware", FIRMWARE_DIR)

@@ -1,0 +1,314 @@
+"""Command line: ``python -m software.darkroom <command> ...`` (``--help`` on each).
+
+User errors (bad files, fields, options) print one ``error: ...`` line and exit 2.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .calibration import DEFAULT_MODEL, MODELS
+from .errors import DarkRoomError
+from .estimators import ESTIMATORS
+
+DEFAULT_REC = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "lh1_test_cal_first8s.rec.gz"
+
+
+def _hostport(s):
+    host, _, port = s.rpartition(":")
+    try:
+        return host or "127.0.0.1", int(port)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected HOST:PORT, got {s!r}") from None
+
+
+def _outputs(args, bus):
+    from .outputs import CsvWriter, JsonlWriter, UdpPoseSender
+    sinks = []
+    if getattr(args, "csv", None):
+        sinks.append(CsvWriter(args.csv))
+    if getattr(args, "jsonl", None):
+        sinks.append(JsonlWriter(args.jsonl))
+    if getattr(args, "udp_out", None):
+        sinks.append(UdpPoseSender(*args.udp_out))
+    for s in sinks:
+        bus.subscribe("pose", s)
+    return sinks
+
+
+def _common(p, rec=True):
+    if rec:
+        p.add_argument("recording", nargs="?", default=str(DEFAULT_REC),
+                       help="libsurvive .rec/.rec.gz (default: the shared recording)")
+        p.add_argument("--json", help="libsurvive .rec.json with station poses + OOTX (default: beside it)")
+    p.add_argument("--model", default=DEFAULT_MODEL, choices=sorted(MODELS), help="calibration model")
+    p.add_argument("--estimator", default="mlpe", choices=sorted(ESTIMATORS), help="pose estimator")
+    p.add_argument("--no-refine", action="store_true", help="skip the least-squares refinement")
+
+
+def cmd_replay(args):
+    from .agreement import load_libsurvive_session
+    from .tracker import Tracker
+    sess = load_libsurvive_session(args.recording, args.json)
+    devs = args.device or sorted(sess.samples)
+    for d in devs:
+        if d not in sess.samples:
+            raise DarkRoomError(f"{args.recording}: no device {d!r} (have {sorted(sess.samples)})")
+    tr = Tracker([sess.objects[d] for d in devs], sess.stations, model=args.model,
+                 estimator=args.estimator, refine=not args.no_refine)
+    sinks = _outputs(args, tr.bus)
+    merged = sorted((float(r.t), d, int(r.sensor), int(r.station), int(r.axis), float(r.angle))
+                    for d in devs for r in sess.samples[d])
+    t0 = time.perf_counter()
+    tr.feed_many(merged)
+    tr.flush()
+    el = time.perf_counter() - t0
+    for s in sinks:
+        s.close()
+    print(f"recording {args.recording}: malformed lines {sum(v for k, v in sess.recording.stats.items() if k.startswith('bad:'))}")
+    for d in devs:
+        ps = [p for p in tr.poses if p.object == d]
+        print(f"{d}: {len(ps)} poses ({args.estimator}, model {args.model})")
+    print(f"runtime {el / max(1, len(tr.poses)) * 1e3:.2f} ms per pose")
+    return 0
+
+
+def cmd_compare(args):
+    from .agreement import compare_poses, load_libsurvive_session, track_session
+    sess = load_libsurvive_session(args.recording, args.json)
+    print("device estimator model            n  pos_med_mm pos_rmse_mm rot_med_deg rot_rmse_deg")
+    ests = [args.estimator] if args.estimator != "all" else sorted(ESTIMATORS)
+    for d in sorted(sess.samples):
+        for e in ests:
+            c = compare_poses(track_session(sess, d, e, args.model, not args.no_refine), sess.reference(d))
+            if not c["n"]:
+                print(f"{d:6s} {e:9s} {args.model:16s} 0  (no poses: estimator needs more data)")
+                continue
+            print(f"{d:6s} {e:9s} {args.model:16s} {c['n']:4d} {c['pos_median_mm']:10.2f} {c['pos_rmse_mm']:11.2f}"
+                  f" {c['rot_median_deg']:11.3f} {c['rot_rmse_deg']:12.3f}")
+    return 0
+
+
+def cmd_models(args):
+    from .agreement import load_libsurvive_session, model_residuals
+    sess = load_libsurvive_session(args.recording, args.json)
+    res = model_residuals(sess)
+    print("model                 at-libsurvive-POSE rms/median [mrad]   refit rms/median [mrad]")
+    for k, v in sorted(res.items(), key=lambda kv: kv[1]["refit"][1]):
+        a, b = v["at_libsurvive"], v["refit"]
+        print(f"{k:22s} {a[0] * 1e3:8.3f} / {a[1] * 1e3:6.3f}              {b[0] * 1e3:8.3f} / {b[1] * 1e3:6.3f}")
+    best = min(res, key=lambda k: res[k]["refit"][1])
+    print(f"best fit: {best}; default model: {DEFAULT_MODEL}")
+    return 0
+
+
+def _stations_arg(path):
+    from .recfile import read_libsurvive_config, stations_from_config
+    return stations_from_config(read_libsurvive_config(path), path)
+
+
+def cmd_simulate(args):
+    from . import scenarios
+    from .inputs import write_drec
+    from .objects import load_objects
+    from .sim import Simulator, hits_to_words, static, words_to_packets
+    objs = load_objects(args.objects) if args.objects else scenarios.bench_objects()
+    stations = scenarios.two_stations(calibrated=not args.uncalibrated)
+    poses = scenarios.random_poses(len(objs), seed=args.seed)
+    # spread several objects apart so they do not overlap
+    traj = {o.id: static(R, t + [0.3 * i, 0, 0]) for i, (o, (R, t)) in enumerate(zip(objs, poses))}
+    sim = Simulator(stations, objs, traj, noise_rad=args.noise, seed=args.seed)
+    hits = sim.run(0.0, args.duration)
+    t_us, words = hits_to_words(hits, objs)
+    print(f"simulated {len(hits)} hits, {len(objs)} object(s), {args.duration} s")
+    for o, (R, t) in zip(objs, poses):
+        print(f"  {o.id}: true position {np.round(traj[o.id](0)[1], 4).tolist()}")
+    if args.drec:
+        st = {f"lighthouse{s.index}": {"index": s.index, "pose": [*s.t, *_quat(s.R)],
+                                        **_cal_json(s.cal)} for s in stations}
+        write_drec(args.drec, t_us, words, objs, st)
+        print(f"wrote {args.drec}")
+    if args.udp:
+        import socket
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        pk = words_to_packets(t_us, words, timestamped=not args.plain)
+        for p in pk:
+            sock.sendto(p, args.udp)
+        print(f"sent {len(pk)} datagrams to {args.udp[0]}:{args.udp[1]}")
+    return 0
+
+
+def _quat(R):
+    from scipy.spatial.transform import Rotation
+    return Rotation.from_matrix(R).as_quat(scalar_first=True).tolist()
+
+
+def _cal_json(cal):
+    from .calibration import ZERO_CAL
+    c = cal or ZERO_CAL
+    return {"fcalphase": list(c.phase), "fcaltilt": list(c.tilt), "fcalcurve": list(c.curve),
+            "fcalgibpha": list(c.gibphase), "fcalgibmag": list(c.gibmag)}
+
+
+def cmd_track(args):
+    from .inputs import SensorMap, WordDecoder, read_drec
+    from .objects import assign_channels, load_objects, object_from_dict
+    from .recfile import stations_from_config
+    from .tracker import Tracker
+    hdr, t_us, words, stats = read_drec(args.drec)
+    if args.objects:
+        objs = load_objects(args.objects)
+    elif "objects" in hdr:
+        objs = assign_channels([object_from_dict(d, args.drec, i) for i, d in enumerate(hdr["objects"])])
+    else:
+        raise DarkRoomError(f"{args.drec}: no objects in the header; pass --objects")
+    stations = _stations_arg(args.stations) if args.stations else stations_from_config(hdr.get("stations", {}), args.drec)
+    dec = WordDecoder(SensorMap.from_objects(objs))
+    tr = Tracker(objs, stations, model=args.model, estimator=args.estimator, refine=not args.no_refine)
+    sinks = _outputs(args, tr.bus)
+    tr.feed_many(dec.decode(t_us * 1e-6, words))
+    tr.flush()
+    for s in sinks:
+        s.close()
+    print(f"{args.drec}: {len(words)} words; rejected lines {dict(stats)}; rejected words "
+          f"{ {k: v for k, v in dec.stats.items() if k != 'words_ok'} }")
+    for o in objs:
+        ps = [p for p in tr.poses if p.object == o.id]
+        if ps:
+            print(f"  {o.id}: {len(ps)} poses, last position {np.round(ps[-1].pose.t, 4).tolist()}")
+        else:
+            print(f"  {o.id}: no pose")
+    return 0
+
+
+def cmd_listen(args):
+    from .inputs import SensorMap, UdpReceiver, WordDecoder
+    from .objects import load_objects
+    from .tracker import Tracker
+    objs = load_objects(args.objects)
+    stations = _stations_arg(args.stations)
+    tr = Tracker(objs, stations, model=args.model, estimator=args.estimator, refine=not args.no_refine)
+    sinks = _outputs(args, tr.bus)
+    rx = UdpReceiver(WordDecoder(SensorMap.from_objects(objs)), args.bind[0], args.bind[1])
+    print(f"listening on {args.bind[0]}:{rx.port} for {args.duration} s")
+    end = time.monotonic() + args.duration
+    while time.monotonic() < end:
+        tr.feed_many(rx.poll(0.1))
+    rx.close()
+    for s in sinks:
+        s.close()
+    print(f"poses {len(tr.poses)}; packets {dict(rx.parser.stats)}; words {dict(rx.decoder.stats)}")
+    return 0
+
+
+def cmd_plot(args):
+    from .agreement import compare_poses, load_libsurvive_session, track_session
+    from .plots import plot_comparison
+    sess = load_libsurvive_session(args.recording, args.json)
+    dev = args.device
+    if dev not in sess.samples:
+        raise DarkRoomError(f"{args.recording}: no device {dev!r} (have {sorted(sess.samples)})")
+    ref = sess.reference(dev)
+    series = {}
+    for e in sorted(ESTIMATORS):
+        for m in (args.model, "none"):
+            series[f"{e} {m}"] = compare_poses(track_session(sess, dev, e, m), ref)
+    plot_comparison(args.out, ref[:, :4], series, title=f"{dev}: DarkRoom vs libsurvive POSE")
+    print(f"wrote {args.out}")
+    return 0
+
+
+def cmd_import_config(args):
+    from .objects import object_from_steamvr, save_objects
+    from .recfile import read_recording
+    rec = read_recording(args.recording, types=("CONFIG",))
+    if not rec.configs:
+        raise DarkRoomError(f"{args.recording}: no CONFIG lines")
+    objs = [object_from_steamvr(c, d, frame=args.frame) for d, c in sorted(rec.configs.items())]
+    save_objects(objs, args.out)
+    print(f"wrote {len(objs)} object(s) {[o.id for o in objs]} to {args.out}")
+    return 0
+
+
+def build_parser():
+    p = argparse.ArgumentParser(prog="python -m software.darkroom",
+                                description="DarkRoom lighthouse tracking on the host (see docs/darkroom.md)")
+    sub = p.add_subparsers(dest="cmd", required=True)
+
+    s = sub.add_parser("replay", help="track the A angles of a libsurvive recording, write poses")
+    _common(s)
+    s.add_argument("--device", action="append", help="device(s) to track (default: all)")
+    s.add_argument("--csv"), s.add_argument("--jsonl")
+    s.add_argument("--udp-out", type=_hostport, metavar="HOST:PORT", help="send poses as JSON datagrams")
+    s.set_defaults(fn=cmd_replay)
+
+    s = sub.add_parser("compare", help="agreement of our poses with libsurvive's POSE records")
+    _common(s)
+    s.set_defaults(fn=cmd_compare)
+    s.set_defaults(estimator="all")
+    for a in s._actions:
+        if a.dest == "estimator":
+            a.choices = sorted(ESTIMATORS) + ["all"]
+
+    s = sub.add_parser("models", help="reprojection residuals of each calibration model (model decision)")
+    s.add_argument("recording", nargs="?", default=str(DEFAULT_REC))
+    s.add_argument("--json")
+    s.set_defaults(fn=cmd_models)
+
+    s = sub.add_parser("simulate", help="simulate the bench scene: FPGA words to UDP and/or a .drec file")
+    s.add_argument("--objects", help="object config (JSON/YAML); default: the bench sphere")
+    s.add_argument("--duration", type=float, default=1.0, help="seconds of sweeps")
+    s.add_argument("--noise", type=float, default=65e-6, help="angle noise 1-sigma, rad")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--uncalibrated", action="store_true", help="ideal stations (zero OOTX values)")
+    s.add_argument("--drec", help="write the project's recording format")
+    s.add_argument("--udp", type=_hostport, metavar="HOST:PORT", help="send datagrams")
+    s.add_argument("--plain", action="store_true", help="plain 8-word ESP8266 datagrams (no timestamps)")
+    s.set_defaults(fn=cmd_simulate)
+
+    s = sub.add_parser("track", help="track a .drec recording (FPGA words)")
+    s.add_argument("drec")
+    s.add_argument("--objects", help="object config (default: from the header)")
+    s.add_argument("--stations", help="libsurvive-style .json with station poses (default: header)")
+    _common(s, rec=False)
+    s.add_argument("--csv"), s.add_argument("--jsonl")
+    s.add_argument("--udp-out", type=_hostport, metavar="HOST:PORT")
+    s.set_defaults(fn=cmd_track)
+
+    s = sub.add_parser("listen", help="track FPGA words arriving over UDP")
+    s.add_argument("--objects", required=True)
+    s.add_argument("--stations", required=True, help="libsurvive-style .json with station poses")
+    s.add_argument("--bind", type=_hostport, default=("127.0.0.1", 7777), metavar="HOST:PORT")
+    s.add_argument("--duration", type=float, default=10.0)
+    _common(s, rec=False)
+    s.add_argument("--csv"), s.add_argument("--jsonl")
+    s.add_argument("--udp-out", type=_hostport, metavar="HOST:PORT")
+    s.set_defaults(fn=cmd_listen)
+
+    s = sub.add_parser("plot", help="plot estimator trajectories and errors vs libsurvive (thesis Fig. 4.3)")
+    s.add_argument("recording", nargs="?", default=str(DEFAULT_REC))
+    s.add_argument("--json")
+    s.add_argument("--device", default="T20")
+    s.add_argument("--model", default=DEFAULT_MODEL, choices=sorted(MODELS))
+    s.add_argument("--out", default="darkroom_compare.png")
+    s.set_defaults(fn=cmd_plot)
+
+    s = sub.add_parser("import-config", help="export a recording's SteamVR CONFIGs as object config")
+    s.add_argument("recording")
+    s.add_argument("--out", required=True, help=".json or .yaml")
+    s.add_argument("--frame", default="head", choices=("head", "trackref"))
+    s.set_defaults(fn=cmd_import_config)
+    return p
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        return args.fn(args)
+    except (DarkRoomError, ValueError, OSError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2

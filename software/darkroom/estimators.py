@@ -1,0 +1,271 @@
+"""Pose estimators for one rigid object from lighthouse angles.
+
+- :func:`triangulate_sensors`: sensor positions from rays of >= 2 stations (thesis 3.4.2);
+- :func:`tpe`: triangulation pose estimation (>= 4 sensors seen by two stations; rigid
+  Kabsch fit of the object's sensor layout onto the triangulated points);
+- :func:`mlpe`: multi-lighthouse pose estimation, the thesis' stacked linear system from
+  pseudo-pixels (any number of stations; >= 12 angle values for the linear solve, >= 6
+  when an initial pose is given);
+- :func:`epnp`: OpenCV's EPnP on pseudo-pixels of the best-covered station;
+- :func:`refine`: scipy least squares on the reprojected angles of all stations, through
+  the same calibration model. Every estimator calls it unless ``refine=False``.
+
+Observations (:class:`Obs`) are measured centred angles in rad; poses are object-to-world.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation
+
+from .lighthouse import triangulate
+
+#: OpenCV camera (x right, y down, z forward) from station frame (X right, Y up, -Z forward)
+_CV_FROM_STATION = np.diag([1.0, -1.0, -1.0])
+
+
+@dataclass
+class Obs:
+    """K angle observations: station index, axis (0/1), local sensor index, angle (rad)."""
+
+    station: np.ndarray
+    axis: np.ndarray
+    sensor: np.ndarray
+    angle: np.ndarray
+
+    def __post_init__(self):
+        self.station = np.asarray(self.station, dtype=int)
+        self.axis = np.asarray(self.axis, dtype=int)
+        self.sensor = np.asarray(self.sensor, dtype=int)
+        self.angle = np.asarray(self.angle, dtype=float)
+
+    def __len__(self):
+        return len(self.angle)
+
+    def subset(self, m):
+        return Obs(self.station[m], self.axis[m], self.sensor[m], self.angle[m])
+
+
+@dataclass
+class Pose:
+    """Object-to-world pose (p_world = R @ p_obj + t, metres) with fit diagnostics:
+    ``rms`` reprojection residual (rad), ``n`` angles used, ``method`` name."""
+
+    R: np.ndarray
+    t: np.ndarray
+    rms: float = float("nan")
+    n: int = 0
+    method: str = ""
+
+    @property
+    def quat(self):
+        """(w, x, y, z) unit quaternion, w >= 0."""
+        q = Rotation.from_matrix(self.R).as_quat(scalar_first=True)
+        return q if q[0] >= 0 else -q
+
+
+def _station_map(stations):
+    return {s.index: s for s in stations}
+
+
+def predict(points, R, t, stations, model, obs):
+    """Predicted measured angles (K,) of ``obs`` for object points (N,3) at pose (R, t)."""
+    return predict_batch(points, R[None], t[None], stations, model, obs)[0]
+
+
+def predict_batch(points, Rs, ts, stations, model, obs):
+    """Predicted angles (B, K) for B poses (Rs (B,3,3), ts (B,3)) in one model call per
+    station - the refinement's finite-difference Jacobian evaluates all 7 poses at once."""
+    pw = np.einsum("bij,kj->bki", Rs, points[obs.sensor]) + ts[:, None, :]
+    out = np.empty((len(Rs), len(obs)))
+    smap = _station_map(stations)
+    for k in np.unique(obs.station):
+        m = obs.station == k
+        st = smap[k]
+        ps = st.to_station(pw[:, m].reshape(-1, 3))
+        ang = model.project(ps, st.cal).reshape(len(Rs), m.sum(), 2)
+        out[:, m] = np.take_along_axis(ang, obs.axis[m][None, :, None], 2)[:, :, 0]
+    return out
+
+
+def station_pixels(obs, stations, model):
+    """Per (station, sensor) seen on both axes: dict station -> (sensor ids, ideal
+    pseudo-pixels (M,2)) from the calibrated model's inverse."""
+    smap = _station_map(stations)
+    out = {}
+    for k in np.unique(obs.station):
+        m0 = (obs.station == k) & (obs.axis == 0)
+        m1 = (obs.station == k) & (obs.axis == 1)
+        a0 = dict(zip(obs.sensor[m0], obs.angle[m0]))
+        a1 = dict(zip(obs.sensor[m1], obs.angle[m1]))
+        both = np.array(sorted(set(a0) & set(a1)), dtype=int)
+        if len(both):
+            ang = np.stack([[a0[s] for s in both], [a1[s] for s in both]], -1)
+            out[int(k)] = (both, model.undistort(ang, smap[k].cal))
+    return out
+
+
+def triangulate_sensors(obs, stations, model):
+    """World positions of sensors seen on both axes by >= 2 stations.
+
+    Returns (sensor ids (M,), points (M,3) m, ray miss distance rms (M,) m)."""
+    smap = _station_map(stations)
+    rays = {}
+    for k, (ids, uv) in station_pixels(obs, stations, model).items():
+        d = np.concatenate([uv, -np.ones((len(uv), 1))], 1)
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        for s, di in zip(ids, d @ smap[k].R.T):
+            rays.setdefault(int(s), []).append((smap[k].t, di))
+    ids, pts, miss = [], [], []
+    for s in sorted(rays):
+        if len(rays[s]) >= 2:
+            o, d = zip(*rays[s])
+            p, r = triangulate(np.array(o), np.array(d))
+            ids.append(s), pts.append(p), miss.append(r)
+    return np.array(ids, dtype=int), np.array(pts).reshape(-1, 3), np.array(miss)
+
+
+def kabsch(src, dst):
+    """Rigid (R, t) minimising |R @ src + t - dst|^2 (points (N,3), N >= 3)."""
+    cs, cd = src.mean(0), dst.mean(0)
+    rot, _ = Rotation.align_vectors(dst - cd, src - cs)
+    R = rot.as_matrix()
+    return R, cd - R @ cs
+
+
+def refine(points, obs, stations, model, R0, t0, method="refine", loss="soft_l1", f_scale=2e-3):
+    """Least-squares pose (rotation vector + translation) on reprojected angles; the robust
+    loss (scale ``f_scale`` rad) limits the pull of reflections and mis-hits."""
+    x0 = np.concatenate([Rotation.from_matrix(R0).as_rotvec(), t0])
+    h = np.r_[1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6]  # rad, m: well above float noise
+
+    def poses(X):
+        return Rotation.from_rotvec(X[:, :3]).as_matrix(), X[:, 3:]
+
+    def resid(x):
+        Rs, ts = poses(x[None])
+        return predict_batch(points, Rs, ts, stations, model, obs)[0] - obs.angle
+
+    def jac(x):
+        X = np.vstack([x, x + np.diag(h)])
+        Rs, ts = poses(X)
+        pr = predict_batch(points, Rs, ts, stations, model, obs)
+        return ((pr[1:] - pr[0]) / h[:, None]).T
+
+    sol = least_squares(resid, x0, jac=jac, loss=loss, f_scale=f_scale, x_scale=np.r_[1, 1, 1, .1, .1, .1],
+                        method="trf", xtol=1e-10, ftol=1e-10, max_nfev=60)
+    R = Rotation.from_rotvec(sol.x[:3]).as_matrix()
+    r = resid(sol.x)
+    return Pose(R, sol.x[3:], float(np.sqrt(np.mean(r ** 2))), len(obs), method)
+
+
+def _finish(points, obs, stations, model, R, t, name, do_refine):
+    if do_refine:
+        return refine(points, obs, stations, model, R, t, method=name + "+refine")
+    r = predict(points, R, t, stations, model, obs) - obs.angle
+    return Pose(R, t, float(np.sqrt(np.mean(r ** 2))), len(obs), name)
+
+
+def tpe(points, obs, stations, model, refine=True, guess=None):
+    """Triangulation pose estimation; None if fewer than 4 triangulated sensors."""
+    ids, pw, _ = triangulate_sensors(obs, stations, model)
+    if len(ids) < 4:
+        return None
+    R, t = kabsch(points[ids], pw)
+    return _finish(points, obs, stations, model, R, t, "tpe", refine)
+
+
+def _mlpe_rows(points, obs, stations, model):
+    """Rows (C, d) of the thesis' stacked system: C @ [vec(R) column-major, t] = d."""
+    smap = _station_map(stations)
+    pp = np.empty(len(obs))
+    for k in np.unique(obs.station):
+        m = np.flatnonzero(obs.station == k)
+        # pair each angle with the same sensor's other-axis angle when seen (the calibration
+        # couples the axes); a lone axis is paired with 0 - refinement removes that error
+        pair = np.zeros((len(m), 2))
+        other = {(s, a): v for s, a, v in zip(obs.sensor[m], obs.axis[m], obs.angle[m])}
+        for j, i in enumerate(m):
+            pair[j, obs.axis[i]] = obs.angle[i]
+            pair[j, 1 - obs.axis[i]] = other.get((obs.sensor[i], 1 - obs.axis[i]), 0.0)
+        uv = model.undistort(pair, smap[k].cal)
+        pp[m] = uv[np.arange(len(m)), obs.axis[m]]
+    Rt = np.stack([smap[k].R.T for k in obs.station])                       # (K,3,3)
+    bt = -np.einsum("kij,kj->ki", Rt, np.stack([smap[k].t for k in obs.station]))
+    ax = obs.axis
+    rowR = Rt[np.arange(len(obs)), ax] + pp[:, None] * Rt[:, 2]   # X + u Z = 0 or Y + v Z = 0
+    row3 = bt[np.arange(len(obs)), ax] + pp * bt[:, 2]
+    x = points[obs.sensor]
+    A = np.hstack([np.einsum("km,kj->kmj", x, rowR).reshape(len(obs), 9), rowR])  # coeff R[j,m] = c_j x_m
+    return A, -row3
+
+
+def _nearest_rotation(M):
+    U, _, Vt = np.linalg.svd(M)
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
+    return U @ D @ Vt
+
+
+def mlpe(points, obs, stations, model, refine=True, guess=None):
+    """Thesis MLPE: linear solve of the stacked pseudo-pixel system (>= 12 angles), nearest
+    rotation, then (thesis-style) LM on A x - b with a proper rotation, or with
+    ``refine=True`` least squares on reprojected angles. With 6..11 angles a ``guess``
+    (R, t) is required. None if underdetermined."""
+    n = len(obs)
+    if n < 6 or (n < 12 and guess is None):
+        return None
+    if n >= 12:
+        A, b = _mlpe_rows(points, obs, stations, model)
+        x, *_ = np.linalg.lstsq(A, b, rcond=None)
+        R = _nearest_rotation(x[:9].reshape(3, 3).T)  # x holds R column-major
+        # re-solve t with R fixed: the linear R is not orthonormal, t absorbs part of that
+        t, *_ = np.linalg.lstsq(A[:, 9:], b - A[:, :9] @ R.T.ravel(), rcond=None)
+
+        if not refine:  # thesis-style: LM on A x - b with a proper rotation
+            def lin(xx):
+                Rr = Rotation.from_rotvec(xx[:3]).as_matrix()
+                return A @ np.concatenate([Rr.T.ravel(), xx[3:]]) - b
+
+            sol = least_squares(lin, np.r_[Rotation.from_matrix(R).as_rotvec(), t], method="lm")
+            R, t = Rotation.from_rotvec(sol.x[:3]).as_matrix(), sol.x[3:]
+    else:
+        R, t = guess
+    return _finish(points, obs, stations, model, R, t, "mlpe", refine)
+
+
+def epnp(points, obs, stations, model, refine=True, guess=None):
+    """EPnP (cv2.solvePnP, SOLVEPNP_EPNP, unit intrinsics) on the station seeing the most
+    sensors on both axes (>= 6 for a stable EPnP), then refinement over all stations."""
+    smap = _station_map(stations)
+    pix = station_pixels(obs, stations, model)
+    if not pix:
+        return None
+    k = max(pix, key=lambda kk: len(pix[kk][0]))
+    ids, uv = pix[k]
+    if len(ids) < 6:
+        return None
+    img = np.stack([uv[:, 0], -uv[:, 1]], -1)  # cv: y down
+    ok, rvec, tvec = cv2.solvePnP(points[ids].astype(np.float64), img.astype(np.float64),
+                                  np.eye(3), None, flags=cv2.SOLVEPNP_EPNP)
+    if not ok:
+        return None
+    R_co = cv2.Rodrigues(rvec)[0]
+    R_so, t_so = _CV_FROM_STATION @ R_co, _CV_FROM_STATION @ tvec.ravel()
+    st = smap[k]
+    R, t = st.R @ R_so, st.R @ t_so + st.t
+    return _finish(points, obs, stations, model, R, t, "epnp", refine)
+
+
+ESTIMATORS = {"tpe": tpe, "mlpe": mlpe, "epnp": epnp}
+
+
+def estimate(name, points, obs, stations, model, refine=True, guess=None):
+    """Run estimator ``name`` ('tpe', 'mlpe', 'epnp'); Pose or None if not enough data."""
+    try:
+        fn = ESTIMATORS[name]
+    except KeyError:
+        raise ValueError(f"unknown estimator {name!r}; choose one of {sorted(ESTIMATORS)}") from None
+    return fn(points, obs, stations, model, refine=refine, guess=guess)

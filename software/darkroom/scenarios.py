@@ -1,0 +1,71 @@
+"""Built-in simulated scenes (the documented bench scenario, test fixtures).
+
+World frame: z up, metres. Two stations 3.6 m apart at 2.2 m height look at a point
+2.5 m in front of the middle between them; objects placed there are 2.9-3.5 m away.
+The stations carry the OOTX calibration of the shared recording's two stations.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .calibration import StationCal
+from .lighthouse import Station
+from .objects import TrackedObject, assign_channels
+
+# OOTX values of the shared recording (libsurvive .rec.json, float16 as transmitted)
+CAL_A = StationCal(phase=(0.058624, 0.062164), tilt=(0.001343, 0.000079), curve=(-0.001910, -0.003613),
+                   gibphase=(2.890625, 0.024002), gibmag=(0.004730, -0.004017))
+CAL_B = StationCal(phase=(0.0228424072265625, 0.0290985107421875),
+                   tilt=(-0.00945281982421875, -0.00785064697265625),
+                   curve=(0.0023136138916015625, 0.0020542144775390625),
+                   gibphase=(1.810546875, -1.1767578125), gibmag=(0.0206146240234375, -0.01227569580078125))
+TARGET = np.array([0.0, 2.5, 1.0])
+
+
+def look_at(index, pos, target=TARGET, cal=None):
+    """Station at ``pos`` whose optical axis (-Z) points at ``target``; +Y roughly world up."""
+    f = np.asarray(target, float) - pos
+    f /= np.linalg.norm(f)
+    x = np.cross(f, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    z = -f
+    y = np.cross(z, x)
+    return Station(index, np.column_stack([x, y, z]), pos, cal)
+
+
+def two_stations(calibrated=True, separation=3.6):
+    h = separation / 2
+    return [look_at(0, np.array([-h, 0.0, 2.2]), cal=CAL_A if calibrated else None),
+            look_at(1, np.array([h, 0.0, 2.2]), cal=CAL_B if calibrated else None)]
+
+
+def sphere_object(oid="sphere", n=16, radius=0.06):
+    """n sensors on a sphere (Fibonacci spiral), normals radial: sensors on all sides."""
+    i = np.arange(n) + 0.5
+    phi = np.arccos(1 - 2 * i / n)
+    th = np.pi * (1 + 5 ** 0.5) * i
+    d = np.stack([np.cos(th) * np.sin(phi), np.sin(th) * np.sin(phi), np.cos(phi)], -1)
+    return TrackedObject(oid, radius * d, d)
+
+
+def box_object(oid="box", size=(0.12, 0.08, 0.05)):
+    """Sensors at the 8 corners plus face centres of a box, normals outward (14 sensors)."""
+    s = np.asarray(size) / 2
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    faces = np.vstack([np.eye(3), -np.eye(3)])
+    pts = np.vstack([corners * s, faces * s])
+    nrm = np.vstack([corners / np.sqrt(3), faces])
+    return TrackedObject(oid, pts, nrm)
+
+
+def random_poses(n, seed=0, center=TARGET, spread=0.4):
+    """n random object poses around ``center`` (uniform rotations, +-spread m)."""
+    rng = np.random.default_rng(seed)
+    Rs = Rotation.random(n, random_state=rng).as_matrix()
+    ts = center + rng.uniform(-spread, spread, (n, 3))
+    return list(zip(Rs, ts))
+
+
+def bench_objects():
+    return assign_channels([sphere_object()])

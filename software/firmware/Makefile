@@ -1,0 +1,48 @@
+# Roboy SoC firmware, built by LiteX's Builder as a software package (python -m soc build/sim):
+# make runs in <build>/software/firmware with the SoC's generated variables.
+include ../include/generated/variables.mak
+include $(SOC_DIRECTORY)/software/common.mak
+
+PYTHON ?= python3
+FW_VERSION := $(shell git -C $(FIRMWARE_DIRECTORY) describe --always --dirty 2>/dev/null || echo unknown)
+CFLAGS += -I$(FIRMWARE_DIRECTORY) -I. -DFW_VERSION='"$(FW_VERSION)"' -Wall -Werror
+
+OBJECTS = crt0.o main.o shell.o cmd_sys.o
+
+all: firmware.bin
+
+# The register table for `regs` comes from the SoC's csr.json (written before software builds).
+regtable.h: $(BUILDINC_DIRECTORY)/../../csr.json $(FIRMWARE_DIRECTORY)/gen_regtable.py
+	$(PYTHON) $(FIRMWARE_DIRECTORY)/gen_regtable.py $< $@
+
+cmd_sys.o: regtable.h
+
+%.bin: %.elf
+	$(OBJCOPY) -O binary $< $@
+
+vpath %.a $(PACKAGES:%=../%)
+
+firmware.elf: $(OBJECTS) $(FIRMWARE_DIRECTORY)/linker.ld
+	$(CC) $(LDFLAGS) -T $(FIRMWARE_DIRECTORY)/linker.ld -N -o $@ \
+		$(OBJECTS) \
+		$(PACKAGES:%=-L$(BUILD_DIR)/software/%) \
+		$(LIBS:lib%=-L../lib%) \
+		-Wl,--whole-archive \
+		-Wl,--gc-sections \
+		-Wl,-Map,$@.map \
+		$(LIBS:lib%=-l%)
+
+-include $(OBJECTS:.o=.d)
+
+VPATH = $(FIRMWARE_DIRECTORY):$(CPU_DIRECTORY)
+
+%.o: %.c
+	$(compile)
+
+%.o: %.S
+	$(assemble)
+
+clean:
+	$(RM) $(OBJECTS) *.d regtable.h firmware.elf firmware.bin firmware.elf.map
+
+.PHONY: all clean

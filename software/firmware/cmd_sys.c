@@ -1,0 +1,72 @@
+/* System commands: version, uptime, regs. */
+#include <stdio.h>
+#include <string.h>
+
+#include <generated/csr.h>
+#include <generated/soc.h>
+#include <libbase/uart.h>
+
+#include "regtable.h"
+#include "shell.h"
+#include "sys.h"
+
+/* picolibc's integer printf has no %llu: format 64-bit values by hand. */
+const char *fmt_u64(char buf[21], uint64_t v)
+{
+	char *p = buf + 20;
+	*p = 0;
+	do {
+		*--p = '0' + v % 10;
+		v /= 10;
+	} while (v);
+	return p;
+}
+
+uint64_t sys_cycles(void)
+{
+	timestamp_latch_write(1);
+	return timestamp_value_read();
+}
+
+static int cmd_version(int argc, char **argv)
+{
+	printf("roboy-soc firmware %s, built " __DATE__ " " __TIME__ "\n", FW_VERSION);
+	printf("ident: %s\n", CONFIG_IDENTIFIER);
+	printf("cpu: %s @ %u Hz\n", CONFIG_CPU_HUMAN_NAME, (unsigned)timestamp_clk_hz_read());
+	return 0;
+}
+SHELL_COMMAND(version, "firmware version, SoC identifier, CPU and clock", cmd_version);
+
+static int cmd_uptime(int argc, char **argv)
+{
+	uint64_t c = sys_cycles();
+	uint32_t hz = timestamp_clk_hz_read();
+	uint64_t ms = c / (hz / 1000);
+	char buf[21];
+	printf("uptime: %u.%03u s (%s cycles)\n", (unsigned)(ms / 1000), (unsigned)(ms % 1000),
+	       fmt_u64(buf, c));
+	return 0;
+}
+SHELL_COMMAND(uptime, "time since reset (from the timestamp core)", cmd_uptime);
+
+static int cmd_regs(int argc, char **argv)
+{
+	const char *filter = argc > 1 ? argv[1] : "";
+	int shown = 0;
+	for (int i = 0; i < REGTABLE_LEN; i++) {
+		const struct regdesc *r = &regtable[i];
+		if (strncmp(r->name, filter, strlen(filter)))
+			continue;
+		printf("0x%08lx %-32s %s 0x", (unsigned long)r->addr, r->name, r->ro ? "ro" : "rw");
+		for (int w = 0; w < r->words; w++)
+			printf("%08lx", (unsigned long)csr_read_simple(r->addr + 4 * w));
+		printf("\n");
+		shown++;
+	}
+	if (!shown) {
+		printf("no register starts with '%s'\n", filter);
+		return 1;
+	}
+	return 0;
+}
+SHELL_COMMAND(regs, "[prefix] dump CSRs (name, address, access, value)", cmd_regs);

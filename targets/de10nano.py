@@ -1,0 +1,83 @@
+"""DE10-Nano target: RoboySoC on the Cyclone V 5CSEBA6, console UART on the board's pins,
+project I/O on the GPIO headers (see soc/pins.py).
+
+Quartus is not part of the project's toolchain (not installable from Debian or PyPI): the
+build writes everything Quartus needs (.qsf, .sdc, top Verilog, core Verilog, memory
+initialisation files, build script) and stops before synthesis unless ``quartus_sh`` is on
+PATH.
+"""
+import os
+import shutil
+import subprocess
+
+from migen import ClockDomain, Signal
+from migen.genlib.resetsync import AsyncResetSynchronizer
+from litex.gen import LiteXModule
+from litex.soc.cores.clock import CycloneVPLL
+from litex.soc.cores.led import LedChaser
+from litex.soc.integration.builder import Builder
+
+import soc  # noqa: F401  (PATH setup)
+from soc.quiet import build_log
+from soc.base import SYS_CLK_HZ, RoboySoC, add_firmware, finish_build
+from targets.de10nano_platform import Platform
+
+__all__ = ["DE10NanoRoboySoC", "build"]
+
+BUILD_NAME = "terasic_de10nano"
+
+
+class _CRG(LiteXModule):
+    """50 MHz board clock -> PLL -> sys (50 MHz).  The PLL's lock holds sys in reset, so the
+    cores start from a clean reset after configuration."""
+
+    def __init__(self, platform):
+        self.rst = Signal()
+        self.cd_sys = ClockDomain()
+        self.pll = pll = CycloneVPLL(speedgrade="-I7")
+        self.comb += pll.reset.eq(self.rst)
+        pll.register_clkin(platform.request("clk50"), 50e6)
+        pll.create_clkout(self.cd_sys, SYS_CLK_HZ)
+
+
+class DE10NanoRoboySoC(RoboySoC):
+    def __init__(self, out_dir, plan, uart_baudrate=115200):
+        platform = Platform()
+        platform.add_pin_plan(plan)
+        self.pin_plan = plan
+        self.crg = _CRG(platform)
+        RoboySoC.__init__(self, platform, out_dir, ident="Roboy SoC on DE10-Nano",
+                          uart_name="serial", uart_baudrate=uart_baudrate)
+        self.leds = LedChaser(pads=platform.request_all("user_led"), sys_clk_freq=SYS_CLK_HZ)
+
+
+def build(out_dir, plan, uart_baudrate=115200, run_quartus=None, log=print, verbose=False):
+    """Generate the Quartus project and firmware; run Quartus only if it is installed.
+
+    Returns ``(soc, quartus_ran)``."""
+    out_dir = os.path.abspath(out_dir)
+    log(f"[de10nano] elaborating SoC, compiling firmware, writing the Quartus project into "
+        f"{out_dir} (picolibc takes ~20 s the first time; log: {out_dir}/build.log)")
+    with build_log(os.path.join(out_dir, "build.log"), verbose):
+        soc_ = DE10NanoRoboySoC(out_dir, plan, uart_baudrate)
+        builder = Builder(soc_, output_dir=out_dir, compile_gateware=False,
+                          csr_json=os.path.join(out_dir, "csr.json"),
+                          csr_csv=os.path.join(out_dir, "csr.csv"))
+        add_firmware(builder)
+        builder.build(build_name=BUILD_NAME, run=False)
+    finish_build(soc_, out_dir)
+    with open(os.path.join(out_dir, "pinout.md"), "w") as f:
+        f.write("# DE10-Nano GPIO header pin plan\n\n" + plan.markdown())
+    quartus = shutil.which("quartus_sh")
+    if run_quartus is None:
+        run_quartus = quartus is not None
+    gw = os.path.join(out_dir, "gateware")
+    if run_quartus:
+        if quartus is None:
+            raise RuntimeError("--quartus given but quartus_sh is not on PATH")
+        log("[de10nano] running Quartus (synthesis, fit, assembler)")
+        subprocess.run(["bash", f"build_{BUILD_NAME}.sh"], cwd=gw, check=True)
+    else:
+        log(f"[de10nano] Quartus not found: stopped before synthesis. The project is complete in "
+            f"{gw}; on a machine with Quartus run: cd {gw} && bash build_{BUILD_NAME}.sh")
+    return soc_, run_quartus

@@ -1,0 +1,29 @@
+"""Fixtures: one Verilator build of the sim SoC shared by the tests (cached in build/)."""
+import os
+import socket
+
+import pytest
+
+from soc.base import REPO
+
+SIM_OUT = os.path.join(REPO, "build", "test-sim")
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="session")
+def sim_build():
+    from targets import sim
+    sim.build(SIM_OUT)
+    return SIM_OUT
+
+
+@pytest.fixture
+def console(sim_build):
+    from soc.console import SimConsole
+    with SimConsole(sim_build, port=free_port()) as con:
+        yield con
