@@ -9,6 +9,16 @@ positions are perturbed by 0.5 mm 1-sigma against the configuration the tracker 
 (refine=none: TPE = Kabsch on triangulated points, MLPE = LM on the linear system).
 Real recording: our poses vs libsurvive's POSE records (docs/darkroom.md).
 
+Motion scenario (issue 6): the same stations, sphere and noise/perturbation; the object's
+origin runs on a horizontal 0.4 m circle around the target at 1 m/s and 2 m/s, turning
+with it (heading along the tangent), 3 s of sweeps. Every per-sweep estimator runs in the
+Tracker (latest sweep per station/axis, pose stamped at the mean sample time), refined and
+thesis-style; the motion-aware MotionTracker reports at the window end (causal) and the
+window middle. RMSE against the true pose at each pose's timestamp (first 0.2 s skipped).
+Calibration fit: (a) planar 6x5 board at 12 known poses per station, 4 cycles each; (b) a
+0.5 m box wandering for 8 s with both stations starting uncalibrated; error = RMS angle
+difference over +-60 x 45 deg (urad), and the largest parameter error.
+
 Usage: .venv/bin/python bench/darkroom.py [--poses 100]
 """
 from __future__ import annotations
@@ -93,11 +103,78 @@ def recording():
             bench(f"recording.ms_per_pose[{tag}]", dt / len(poses) * 1e3, "ms")
 
 
+def motion(duration=3.0, seed=0):
+    from software.darkroom.motion import MotionTracker
+    from software.darkroom.scenarios import circle
+    from software.darkroom.sim import hits_to_samples
+    from software.darkroom.tracker import Tracker
+    stations = two_stations(calibrated=True)
+    cfg = sphere_object(n=16, radius=0.08)
+    rng = np.random.default_rng(seed)
+    true = TrackedObject(cfg.id, cfg.points + rng.normal(0, 0.5e-3, cfg.points.shape), cfg.normals)
+    for speed in (1.0, 2.0):
+        traj = circle(speed)
+        samples = hits_to_samples(Simulator(stations, [true], {true.id: traj}, noise_rad=65e-6,
+                                            seed=seed + 7).run(0.0, duration))
+        runs = [(f"{e}" + ("" if r else "-thesis"), Tracker([cfg], stations, estimator=e, refine=r))
+                for e in ("tpe", "mlpe", "epnp") for r in (True, False) if not (e == "epnp" and not r)]
+        runs += [("motion", MotionTracker([cfg], stations, at="end")),
+                 ("motion-mid", MotionTracker([cfg], stations, at="mid"))]
+        for name, tr in runs:
+            t0 = time.perf_counter()
+            tr.feed_many(samples)
+            dt = time.perf_counter() - t0
+            ps = [p for p in tr.poses if p.t > 0.2]
+            if not ps:
+                continue
+            pe = [np.linalg.norm(p.pose.t - traj(p.t)[1]) for p in ps]
+            re = [np.degrees((Rotation.from_matrix(p.pose.R).inv() * Rotation.from_matrix(traj(p.t)[0])).magnitude())
+                  for p in ps]
+            tag = f"estimator={name},motion={speed:g}mps"
+            bench(f"tracker.rmse_mm[{tag}]", np.sqrt(np.mean(np.square(pe))) * 1e3, "mm")
+            bench(f"tracker.rot_rmse_deg[{tag}]", np.sqrt(np.mean(np.square(re))), "deg")
+            bench(f"tracker.poses_per_s[{tag}]", len(tr.poses) / dt, "1/s")
+
+
+def calib_fit(seed=0):
+    from software.darkroom.bundle import cal_to_vec, samples_to_obs
+    from software.darkroom.calibfit import angle_error, board_object, board_poses, fit_from_motion, fit_known_points
+    from software.darkroom.scenarios import box_object, wander
+    model = get_model("libsurvive")
+    truth = two_stations()
+    board = board_object()
+    for st in truth:
+        P, ax, an = [], [], []
+        for i, (R, t) in enumerate(board_poses(st)):
+            hits = Simulator([st], [board], {board.id: static(R, t)}, noise_rad=65e-6, seed=seed + i).run(0.0, 4 * 4 / 120)
+            P.append(st.to_station(board.points[[h.sensor for h in hits]] @ R.T + t))
+            ax += [h.axis for h in hits]
+            an += [h.angle for h in hits]
+        f = fit_known_points(np.vstack(P), ax, an, model, station=st.index)
+        tag = f"station={'AB'[st.index]},method=board"
+        bench(f"tracker.calib_fit_err_urad[{tag},metric=angles]", angle_error(f.cal, st.cal, model) * 1e6, "urad")
+        bench(f"tracker.calib_fit_err_urad[{tag},metric=max_param]",
+              np.max(np.abs(f.vec - cal_to_vec(st.cal))) * 1e6, "urad")
+    obj = box_object(size=(0.5, 0.4, 0.3))
+    hits = Simulator(truth, [obj], {obj.id: wander()}, noise_rad=65e-6, seed=seed + 3).run(0.0, 8.0)
+    obs, times = samples_to_obs([(h.t, h.sensor, h.station, h.axis, h.angle) for h in hits])
+    fits, _ = fit_from_motion(obj.points, obs, times, two_stations(calibrated=False), model, iterations=1)
+    for st in truth:
+        f = fits[st.index]
+        tag = f"station={'AB'[st.index]},method=motion"
+        bench(f"tracker.calib_fit_err_urad[{tag},metric=angles]", angle_error(f.cal, st.cal, model) * 1e6, "urad")
+        bench(f"tracker.calib_fit_err_urad[{tag},metric=max_param]",
+              np.max(np.abs(f.vec - cal_to_vec(st.cal))) * 1e6, "urad")
+        bench(f"tracker.calib_fit_err_urad[{tag},metric=uncalibrated]", angle_error(None, st.cal, model) * 1e6, "urad")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--poses", type=int, default=100, help="simulated static poses per estimator")
     a = ap.parse_args()
     simulated(a.poses)
+    motion()
+    calib_fit()
     recording()
 
 

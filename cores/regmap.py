@@ -17,7 +17,7 @@ Directions are named from the CPU's point of view:
   ``<name>_stb`` to the core that pulses for one cycle on each CPU write (commands, FIFO pops).
 * ``ro``: core drives, CPU reads (a status, a measurement).
 """
-from dataclasses import dataclass, field as dc_field
+from dataclasses import dataclass, field as dc_field, replace
 import re
 
 from amaranth.hdl import unsigned
@@ -128,13 +128,18 @@ class RegisterMap:
         self.name = name
         self.desc = desc
         expanded = []
+        self.arrays = {}   # base name -> (count, Reg of index 0): replicated registers
         for item in regs:
             if isinstance(item, tuple):
                 reg, count = item
                 if not isinstance(count, int) or count < 1:
                     raise ValueError(f"{name}: register {reg.name!r} count {count!r} must be >= 1")
+                self.arrays[reg.name] = (count, reg)
                 for i in range(count):
-                    expanded.append(Reg(f"{reg.name}{i}", reg.access, reg.fields, reg.desc, reg.strobe))
+                    # A single-field register keeps its field named like itself (stays plain).
+                    fields = ((replace(reg.fields[0], name=f"{reg.name}{i}"),) if reg.plain
+                              else reg.fields)
+                    expanded.append(Reg(f"{reg.name}{i}", reg.access, fields, reg.desc, reg.strobe))
             elif isinstance(item, Reg):
                 expanded.append(item)
             else:
@@ -153,6 +158,11 @@ class RegisterMap:
             if r.name == name:
                 return r
         raise KeyError(f"{self.name}: no register {name!r}")
+
+    @property
+    def csr_words(self):
+        """32-bit CSR words the map occupies (LiteX places them consecutively, in order)."""
+        return sum(-(-r.width // CSR_WIDTH) for r in self.regs)
 
     def signature(self):
         """Signature of the CSR side seen from the bus; a core uses ``In(map.signature())``."""
@@ -177,6 +187,18 @@ class RegisterMap:
             for f, lsb in r.offsets():
                 for k, v in f.values.items():
                     lines.append(f"#define {up}_{r.name.upper()}_{f.name.upper()}_{k.upper()} {v}")
+        # Replicated registers sit one after the other (LiteX allocates CSRs in order), so
+        # copy i of <base> is at CSR_<CORE>_<BASE>0_ADDR + i * <CORE>_<BASE>_STRIDE.
+        for base, (count, reg) in self.arrays.items():
+            b = f"{up}_{base.upper()}"
+            lines += ["", f"#define {b}_COUNT {count}",
+                      f"#define {b}_STRIDE {4 * -(-reg.width // CSR_WIDTH)}"]
+            if not reg.plain:
+                for f, lsb in reg.offsets():
+                    lines += [f"#define {b}_{f.name.upper()}_OFFSET {lsb}",
+                              f"#define {b}_{f.name.upper()}_SIZE {f.width}"]
+                    for k, v in f.values.items():
+                        lines.append(f"#define {b}_{f.name.upper()}_{k.upper()} {v}")
         lines += ["", f"#endif /* {up}_REGS_H */", ""]
         return "\n".join(lines)
 

@@ -37,8 +37,20 @@ def _default_out(target):
     return os.path.join(REPO, "build", target)
 
 
+# MyoControl defaults: the thesis' 6 boards on one bus on the board; 2 virtual boards in the
+# sim (each virtual board is a gateware plant model, slowing the simulation).
+DEFAULT_BUSES = {"de10nano": (1, 6), "sim": (1, 2)}
+
+
+def _buses(args, target):
+    buses, boards = DEFAULT_BUSES[target]
+    return (buses if args.spi_buses is None else args.spi_buses,
+            boards if args.boards_per_bus is None else args.boards_per_bus)
+
+
 def cmd_build(args):
     out = args.out or _default_out(args.target)
+    args.spi_buses, args.boards_per_bus = _buses(args, args.target)
     if args.target == "de10nano":
         try:
             plan = plan_pins(spi_buses=args.spi_buses, boards_per_bus=args.boards_per_bus,
@@ -55,20 +67,29 @@ def cmd_build(args):
             from soc.estimate import estimate, format_report
             print(format_report(estimate(os.path.join(out, "gateware"), de10nano.BUILD_NAME)))
     else:
-        if args.pin or args.ethernet or args.esp_bridge or args.spi_buses or args.sensors:
-            sys.exit("error: --pin/--ethernet/--esp-bridge/--spi-buses/--sensors plan DE10-Nano "
-                     "header pins; the sim target has no board I/O")
+        if args.pin or args.esp_bridge or args.sensors:
+            sys.exit("error: --pin/--esp-bridge/--sensors plan DE10-Nano header pins; the sim "
+                     "target has no board I/O")
         if args.estimate:
             sys.exit("error: --estimate needs --target de10nano")
         from targets import sim
-        sim.build(out)
+        _sim_build(out, args)
+
+
+def _sim_build(out, args):
+    from targets import sim
+    buses, boards = _buses(args, "sim")
+    try:
+        sim.build(out, ethernet=args.ethernet, spi_buses=buses, boards_per_bus=boards)
+    except ValueError as e:           # e.g. more CSRs than a CSR page holds
+        sys.exit(f"error: {e}")
 
 
 def cmd_sim(args):
     from targets import sim
     out = args.out or _default_out("sim")
     if not args.prebuilt:
-        sim.build(out)
+        _sim_build(out, args)
     elif not os.path.exists(os.path.join(out, "gateware", "obj_dir", "Vsim")):
         sys.exit(f"error: --prebuilt: no Verilator model in {out}/gateware/obj_dir; "
                  f"run `python -m soc sim` once without --prebuilt")
@@ -86,13 +107,15 @@ def cmd_demo(args):
     from targets import sim
     out = args.out or _default_out("sim")
     if not args.prebuilt:
-        sim.build(out)
+        _sim_build(out, args)
     t0 = time.time()
     with SimConsole(out, port=args.port) as con:
         print(f"[demo] firmware prompt after {time.time() - t0:.2f} s wall time")
-        for cmd in ("version", "help", "uptime", "regs timestamp", "uptime"):
+        for cmd in ("version", "help", "uptime", "regs timestamp", "motors",
+                    "motor 0 gains 192 0 0", "motor 0 on", "step 0 9000 100 20", "motors",
+                    "simboard 1 unplug", "motors", "simboard 1 plug", "myo"):
             print(f"roboy> {cmd}")
-            print(con.command(cmd), end="")
+            print(con.command(cmd, timeout=120), end="")
     print("[demo] done")
 
 
@@ -106,6 +129,17 @@ def cmd_estimate(args):
         sys.exit(f"error: {e}")
 
 
+def _myo_args(p, sim_only=False):
+    p.add_argument("--spi-buses", type=_range(0, 8, "--spi-buses"), default=None,
+                   help="MyoControl SPI buses, 0..8 (default: 1); in the sim each bus has "
+                        "virtual motor boards")
+    p.add_argument("--boards-per-bus", type=_range(1, 16, "--boards-per-bus"), default=None,
+                   help="motor boards (slave selects) per bus, 1..16 (default: de10nano 6, sim 2)")
+    if sim_only:
+        p.add_argument("--ethernet", action="store_true", help="LiteEth MAC on a TAP device "
+                       "(run only inside a network namespace)")
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m soc", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -114,13 +148,11 @@ def main(argv=None):
     b = sub.add_parser("build", help="generate gateware + firmware for a target")
     b.add_argument("--target", required=True, choices=TARGETS, help="de10nano or sim")
     b.add_argument("--out", help="build folder (default build/<target>)")
-    b.add_argument("--spi-buses", type=_range(0, 8, "--spi-buses"), default=0,
-                   help="MyoControl SPI buses on the GPIO headers (0..8)")
-    b.add_argument("--boards-per-bus", type=_range(1, 16, "--boards-per-bus"), default=1,
-                   help="motor boards (slave selects) per SPI bus (1..16)")
+    _myo_args(b)
     b.add_argument("--sensors", type=_range(0, 64, "--sensors"), default=0,
                    help="lighthouse sensor inputs (0..64)")
-    b.add_argument("--ethernet", action="store_true", help="RMII PHY on GPIO_1[0..9]")
+    b.add_argument("--ethernet", action="store_true",
+                   help="LiteEth MAC: de10nano RMII PHY on GPIO_1[0..9]; sim: TAP device")
     b.add_argument("--esp-bridge", action="store_true", help="ESP8266 SPI bridge pins")
     b.add_argument("--pin", action="append", default=[], metavar="SIGNAL=HEADER:INDEX",
                    help="place a signal on a header pin, e.g. myo0_sck=gpio0:5 (repeatable)")
@@ -139,6 +171,7 @@ def main(argv=None):
     s.add_argument("--out", help="build folder (default build/sim)")
     s.add_argument("--port", type=_port, default=2345, help="console TCP port on 127.0.0.1")
     s.add_argument("--prebuilt", action="store_true", help="run the existing build as it is")
+    _myo_args(s, sim_only=True)
     s.add_argument("--max-cycles", type=_range(0, 2**63, "--max-cycles"), default=0,
                    help="stop after this many sys-clock cycles (0 = run until Ctrl-C)")
     s.set_defaults(fn=cmd_sim)
@@ -147,6 +180,7 @@ def main(argv=None):
     d.add_argument("--out", help="build folder (default build/sim)")
     d.add_argument("--port", type=_port, default=2345, help="console TCP port on 127.0.0.1")
     d.add_argument("--prebuilt", action="store_true", help="reuse the existing build")
+    _myo_args(d, sim_only=True)
     d.set_defaults(fn=cmd_demo)
 
     e = sub.add_parser("estimate", help="Yosys resource estimate of an existing de10nano build")

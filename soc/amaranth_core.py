@@ -91,8 +91,16 @@ class AmaranthCore(LiteXModule, AutoCSR):
                     if reg.strobe:
                         params[f"i_csr__{reg.name}_stb"] = csr.re
                         csr_ports.add(f"csr__{reg.name}_stb")
-                else:
+                elif reg.plain:
                     params[f"o_csr__{reg.name}"] = csr.status
+                    csr_ports.add(f"csr__{reg.name}")
+                else:
+                    # A CSRStatus with fields drives its status from the field signals itself:
+                    # the core's output goes to the fields, never to status directly.
+                    out = Signal(reg.width, name=f"{name}_{reg.name}_status")
+                    for f, lsb in reg.offsets():
+                        self.comb += getattr(csr.fields, f.name).eq(out[lsb:lsb + f.width])
+                    params[f"o_csr__{reg.name}"] = out
                     csr_ports.add(f"csr__{reg.name}")
         missing = sorted(p for p in ports if p.startswith("csr__") and p not in csr_ports)
         if missing:

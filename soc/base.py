@@ -11,17 +11,21 @@ import os
 from litex.soc.integration.common import get_mem_data
 from litex.soc.integration.soc_core import SoCCore
 
+from cores.myocontrol import MyoControl
 from cores.timestamp import Timestamp
 from soc.amaranth_core import AmaranthCore
 from soc.docs import write_c_headers, write_register_docs
 
-__all__ = ["RoboySoC", "REPO", "FIRMWARE_DIR", "CORE_REGMAPS"]
+__all__ = ["RoboySoC", "REPO", "FIRMWARE_DIR", "SYS_CLK_HZ", "add_firmware", "finish_build"]
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FIRMWARE_DIR = os.path.join(REPO, "software", "firmware")
 SYS_CLK_HZ = 50_000_000          # every target: the cores' timing is defined at 50 MHz
 ROM_SIZE = 0x10000               # firmware code; shrunk to the image size when initialised
 SRAM_SIZE = 0x8000               # firmware data, bss and stack
+# CSR space: 32 banks (one per core) of CSR_PAGE_WORDS 32-bit words.  LiteX's default page is
+# 512 words; MyoControl with 6 buses x 9 boards needs 617.
+CSR_PAGE_WORDS = 1024
 
 
 class RoboySoC(SoCCore):
@@ -30,19 +34,35 @@ class RoboySoC(SoCCore):
     def __init__(self, platform, out_dir, ident, **kwargs):
         self.out_dir = out_dir
         SoCCore.__init__(self, platform, SYS_CLK_HZ, ident=ident, cpu_type="vexriscv",
-                         integrated_rom_size=ROM_SIZE, integrated_sram_size=SRAM_SIZE, **kwargs)
+                         integrated_rom_size=ROM_SIZE, integrated_sram_size=SRAM_SIZE,
+                         csr_paging=4 * CSR_PAGE_WORDS, csr_address_width=15, **kwargs)
         self.amaranth_cores = {}
         self.add_amaranth_core("timestamp", Timestamp(SYS_CLK_HZ))
 
     def add_amaranth_core(self, name, component, ios=None):
+        regmap = getattr(component, "regmap", None)
+        if regmap is not None and regmap.csr_words > CSR_PAGE_WORDS:
+            raise ValueError(f"{name}: {regmap.csr_words} CSR words exceed one CSR page "
+                             f"({CSR_PAGE_WORDS} words): use fewer buses/boards/sensors")
         core = AmaranthCore(self.platform, component, name, os.path.join(self.out_dir, "amaranth"), ios)
         setattr(self, name, core)
         self.amaranth_cores[name] = (component, core)
         return core
 
+    def add_myocontrol(self, buses, boards_per_bus, bus_ios):
+        """MyoControl with ``bus_ios(b)`` -> ``{"sck": sig, "mosi": sig, "miso": sig,
+        "ss_n": sig}`` for each bus (board pads or the sim's virtual boards)."""
+        comp = MyoControl(buses, boards_per_bus, clk_freq=SYS_CLK_HZ)
+        ios = {}
+        for b in range(buses):
+            for k, sig in bus_ios(b).items():
+                ios[f"spi{b}__{k}"] = sig
+        return self.add_amaranth_core("myocontrol", comp, ios)
+
     @property
     def regmaps(self):
-        return {name: comp.regmap for name, (comp, _) in self.amaranth_cores.items()}
+        return {name: comp.regmap for name, (comp, _) in self.amaranth_cores.items()
+                if getattr(comp, "regmap", None) is not None}
 
     def do_finalize(self):
         super().do_finalize()

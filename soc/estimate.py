@@ -4,7 +4,7 @@
 Yosys counts LUT cells (MISTRAL_ALUT*), flip-flops, M10K blocks and DSPs; it does not pack
 ALMs, so the LUT figure is compared with 2 LUTs per ALM (the most an ALM holds) and the
 result is an estimate, not a fit.  LiteX's Altera output instantiates Quartus primitives
-(DFF/DFFE for reset synchronisers, ALTPLL): behavioural stubs stand in for them here.
+(DFF/DFFE for reset synchronisers, ALTPLL, ALTDDIO for RMII): behavioural stubs stand in for them here.
 """
 import json
 import os
@@ -37,6 +37,19 @@ module ALTPLL(input ARESET, input [4:0] CLKENA, input [3:0] EXTCLKENA, input FBI
   parameter CLK1_DUTY_CYCLE = 50; parameter CLK1_PHASE_SHIFT = 0;
   parameter CLK2_DIVIDE_BY = 1; parameter CLK2_MULTIPLY_BY = 1; parameter CLK2_DUTY_CYCLE = 50;
   parameter CLK2_PHASE_SHIFT = 0;
+endmodule
+// DDR I/O registers (LiteEth RMII): behavioural, one flip-flop per edge.
+module ALTDDIO_OUT(input datain_h, input datain_l, input outclock, output dataout);
+  parameter WIDTH = 1;
+  reg h, l;
+  always @(posedge outclock) h <= datain_h;
+  always @(negedge outclock) l <= datain_l;
+  assign dataout = outclock ? h : l;
+endmodule
+module ALTDDIO_IN(input datain, input inclock, output reg dataout_h, output reg dataout_l);
+  parameter WIDTH = 1;
+  always @(posedge inclock) dataout_h <= datain;
+  always @(negedge inclock) dataout_l <= datain;
 endmodule
 """
 

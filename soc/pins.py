@@ -49,6 +49,9 @@ class PinPlan:
     """Signal name -> (header, index); groups keep resource order for the platform."""
     assign: dict = field(default_factory=dict)
     groups: list = field(default_factory=list)   # (resource, number, [(subsignal, [signal])])
+    spi_buses: int = 0
+    boards_per_bus: int = 0
+    sensors: int = 0
 
     def fpga_pin(self, signal):
         h, i = self.assign[signal]
@@ -101,7 +104,8 @@ def plan_pins(spi_buses=0, boards_per_bus=0, sensors=0, ethernet=False, esp_brid
         raise PinError(f"the options need {len(signals)} header pins but the DE10-Nano's GPIO "
                        f"headers have {total} ({counts})")
 
-    plan = PinPlan(groups=wanted)
+    plan = PinPlan(groups=wanted, spi_buses=spi_buses, boards_per_bus=boards_per_bus,
+                   sensors=sensors)
     taken = {}
     for text in overrides:
         sig, loc = parse_pin_override(text) if isinstance(text, str) else text

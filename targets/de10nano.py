@@ -16,6 +16,7 @@ from litex.gen import LiteXModule
 from litex.soc.cores.clock import CycloneVPLL
 from litex.soc.cores.led import LedChaser
 from litex.soc.integration.builder import Builder
+from liteeth.phy.rmii import LiteEthPHYRMII
 
 import soc  # noqa: F401  (PATH setup)
 from soc.quiet import build_log
@@ -49,6 +50,17 @@ class DE10NanoRoboySoC(RoboySoC):
         RoboySoC.__init__(self, platform, out_dir, ident="Roboy SoC on DE10-Nano",
                           uart_name="serial", uart_baudrate=uart_baudrate)
         self.leds = LedChaser(pads=platform.request_all("user_led"), sys_clk_freq=SYS_CLK_HZ)
+        if plan.spi_buses:
+            def bus_pads(b):
+                pads = platform.request("myo_spi", b)
+                return {"sck": pads.sck, "mosi": pads.mosi, "miso": pads.miso, "ss_n": pads.ss_n}
+            self.add_myocontrol(plan.spi_buses, plan.boards_per_bus, bus_pads)
+        if "eth_ref_clk" in plan.assign:
+            # External RMII PHY (e.g. DP83848) on GPIO_1: the FPGA drives its 50 MHz reference
+            # clock from sys, so PHY and MAC share one clock.
+            pads = platform.request("rmii_eth")
+            self.ethphy = LiteEthPHYRMII(clock_pads=pads, pads=pads, refclk_cd="sys")
+            self.add_ethernet(phy=self.ethphy)
 
 
 def build(out_dir, plan, uart_baudrate=115200, run_quartus=None, log=print, verbose=False):

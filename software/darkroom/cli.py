@@ -121,6 +121,10 @@ def cmd_simulate(args):
     poses = scenarios.random_poses(len(objs), seed=args.seed)
     # spread several objects apart so they do not overlap
     traj = {o.id: static(R, t + [0.3 * i, 0, 0]) for i, (o, (R, t)) in enumerate(zip(objs, poses))}
+    if args.motion != "static":   # moving scenes (docs/darkroom.md): one object
+        if len(objs) != 1:
+            raise DarkRoomError(f"--motion {args.motion} simulates one object, got {len(objs)}")
+        traj = {objs[0].id: scenarios.wander() if args.motion == "wander" else scenarios.circle(args.speed)}
     sim = Simulator(stations, objs, traj, noise_rad=args.noise, seed=args.seed)
     hits = sim.run(0.0, args.duration)
     t_us, words = hits_to_words(hits, objs)
@@ -234,6 +238,152 @@ def cmd_import_config(args):
     return 0
 
 
+def cmd_motion(args):
+    from .agreement import compare_poses, load_libsurvive_session
+    from .motion import MotionTracker
+    sess = load_libsurvive_session(args.recording, args.json)
+    devs = args.device or sorted(sess.samples)
+    print("device  poses  n_matched  pos_med_mm pos_rmse_mm rot_med_deg rot_rmse_deg  |v| median m/s")
+    for d in devs:
+        if d not in sess.samples:
+            raise DarkRoomError(f"{args.recording}: no device {d!r} (have {sorted(sess.samples)})")
+        mt = MotionTracker([sess.objects[d]], sess.stations, model=args.model, init=args.init,
+                           window=args.window, at=args.at)
+        sinks = _outputs(args, mt.bus)
+        mt.feed_many((float(r.t), d, int(r.sensor), int(r.station), int(r.axis), float(r.angle))
+                     for r in sess.samples[d])
+        for s in sinks:
+            s.close()
+        c = compare_poses(mt.poses, sess.reference(d))
+        v = np.median([np.linalg.norm(vv) for *_, vv in mt.velocities]) if mt.velocities else float("nan")
+        if not c["n"]:
+            print(f"{d:6s} {len(mt.poses):6d}  0 (no POSE records matched)")
+            continue
+        print(f"{d:6s} {len(mt.poses):6d} {c['n']:9d} {c['pos_median_mm']:11.2f} {c['pos_rmse_mm']:11.2f}"
+              f" {c['rot_median_deg']:11.3f} {c['rot_rmse_deg']:12.3f}  {v:8.4f}")
+    return 0
+
+
+def cmd_station_poses(args):
+    from scipy.spatial.transform import Rotation
+
+    from .agreement import load_libsurvive_session
+    from .bundle import samples_to_obs
+    from .calibration import get_model
+    from .stationpose import compare_stations, from_static_object, merge_objects, save_stations
+    sess = load_libsurvive_session(args.recording, args.json)
+    parts = []
+    for d in args.device or sorted(sess.samples):
+        if d not in sess.samples:
+            raise DarkRoomError(f"{args.recording}: no device {d!r} (have {sorted(sess.samples)})")
+        ref = sess.reference(d)
+        if not len(ref):
+            raise DarkRoomError(f"{args.recording}: device {d!r} has no POSE records to place it in the world")
+        s = sess.samples[d]
+        obs, _ = samples_to_obs(s[s.t >= ref[0, 0]])
+        q = ref[:, 4:8] * np.sign(ref[:, 4:8] @ ref[0, 4:8])[:, None]   # one hemisphere, then average
+        parts.append((sess.objects[d].points, obs,
+                      (Rotation.from_quat(q.mean(0), scalar_first=True).as_matrix(), np.median(ref[:, 1:4], 0))))
+    P, O = merge_objects(parts)
+    est, rms = from_static_object(P, O, sess.stations, get_model(args.model))
+    d = compare_stations(est, sess.stations)
+    print(f"station poses from static {[p for p in (args.device or sorted(sess.samples))]} at libsurvive's POSE:")
+    for s in est:
+        q = Rotation.from_matrix(s.R).as_quat(scalar_first=True)
+        print(f"  {'AB'[s.index]}: t {np.round(s.t, 4).tolist()} q {np.round(q, 5).tolist()}  rms {rms[s.index] * 1e6:.0f} urad"
+              f"  vs libsurvive: {d[s.index]['pos_mm']:.1f} mm, {d[s.index]['rot_deg']:.3f} deg")
+    if "relative" in d:
+        r = d["relative"]
+        print(f"  B seen from A vs libsurvive: {r['pos_mm']:.1f} mm, {r['rot_deg']:.3f} deg, baseline {r['baseline_mm']:+.1f} mm")
+    if args.out:
+        save_stations(args.out, est)
+        print(f"wrote {args.out} (load with: track --stations {args.out})")
+    return 0
+
+
+def _sim_motion(args, obj, stations):
+    from . import scenarios
+    from .bundle import samples_to_obs
+    from .sim import Simulator
+    traj = scenarios.wander() if args.motion == "wander" else scenarios.circle(args.speed)
+    hits = Simulator(stations, [obj], {obj.id: traj}, noise_rad=args.noise, seed=args.seed).run(0.0, args.duration)
+    return samples_to_obs([(h.t, h.sensor, h.station, h.axis, h.angle) for h in hits])
+
+
+def cmd_calib_fit(args):
+    from . import scenarios
+    from .calibfit import angle_error, board_object, board_poses, fit_from_motion, fit_known_points
+    from .calibration import get_model
+    from .sim import Simulator, static
+    model = get_model(args.model)
+    truth = scenarios.two_stations()
+    series = {}
+    if args.method == "board":
+        board = board_object()
+        fits = {}
+        for st in truth:
+            P, ax, an, tt = [], [], [], []
+            for i, (R, t) in enumerate(board_poses(st)):
+                hits = Simulator([st], [board], {board.id: static(R, t)}, noise_rad=args.noise,
+                                 seed=args.seed + i).run(0.0, args.cycles * 4 / 120)
+                P.append(st.to_station(board.points[[h.sensor for h in hits]] @ R.T + t))
+                ax += [h.axis for h in hits]
+                an += [h.angle for h in hits]
+                tt += [h.t + i * args.cycles / 30 for h in hits]
+            P, ax, an = np.vstack(P), np.array(ax), np.array(an)
+            fits[st.index] = f = fit_known_points(P, ax, an, model, station=st.index)
+            series[f"station {'AB'[st.index]}"] = (np.array(tt), model.project(P, f.cal)[np.arange(len(P)), ax] - an)
+    else:
+        obj = scenarios.box_object(size=(0.5, 0.4, 0.3))
+        obs, times = _sim_motion(args, obj, truth)
+        fits, res = fit_from_motion(obj.points, obs, times, scenarios.two_stations(calibrated=False), model,
+                                    iterations=1)
+        for k in fits:
+            m = res.inliers & (obs.station == k)
+            series[f"station {'AB'[k]}"] = (times[m], res.residuals[m])
+    for st in truth:
+        f = fits[st.index]
+        print(f.table(st.cal))
+        print(f"angle error over +-60 x 45 deg: {angle_error(f.cal, st.cal, model) * 1e6:.1f} urad "
+              f"(uncalibrated {angle_error(None, st.cal, model) * 1e6:.0f} urad)\n")
+    if args.plot:
+        from .plots import plot_residuals
+        plot_residuals(args.plot, series, f"calibration fit ({args.method}): angle residuals")
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def cmd_selfcal(args):
+    from .bundle import samples_to_obs
+    from .calibration import get_model
+    from .inputs import SensorMap, WordDecoder, read_drec
+    from .objects import assign_channels, load_objects, object_from_dict, save_objects
+    from .recfile import stations_from_config
+    from .selfcal import self_calibrate
+    hdr, t_us, words, _ = read_drec(args.drec)
+    if args.objects:
+        objs = load_objects(args.objects)
+    elif "objects" in hdr:
+        objs = assign_channels([object_from_dict(d, args.drec, i) for i, d in enumerate(hdr["objects"])])
+    else:
+        raise DarkRoomError(f"{args.drec}: no objects in the header; pass --objects")
+    stations = _stations_arg(args.stations) if args.stations else stations_from_config(hdr.get("stations", {}), args.drec)
+    samples = list(WordDecoder(SensorMap.from_objects(objs)).decode(t_us * 1e-6, words))
+    out, series = [], {}
+    for o in objs:
+        rows = [(t, s, k, a, ang) for t, oid, s, k, a, ang in samples if oid == o.id]
+        if len(rows) < 100:
+            raise DarkRoomError(f"{args.drec}: object {o.id!r} has only {len(rows)} samples")
+        obs, times = samples_to_obs(rows)
+        r = self_calibrate(o, obs, times, stations, get_model(args.model))
+        print(f"{o.id}: {int((r.n_angles >= 20).sum())}/{len(o)} sensors calibrated, rms {r.rms * 1e6:.0f} urad, "
+              f"{r.outliers} outlier angles rejected; moved (mm): {np.round(r.moved * 1e3, 2).tolist()}")
+        out.append(r.object)
+    save_objects(out, args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
 def build_parser():
     p = argparse.ArgumentParser(prog="python -m software.darkroom",
                                 description="DarkRoom lighthouse tracking on the host (see docs/darkroom.md)")
@@ -265,6 +415,9 @@ def build_parser():
     s.add_argument("--noise", type=float, default=65e-6, help="angle noise 1-sigma, rad")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--uncalibrated", action="store_true", help="ideal stations (zero OOTX values)")
+    s.add_argument("--motion", default="static", choices=("static", "wander", "circle"),
+                   help="object motion: static random pose, slow Lissajous tumble, or a 0.4 m circle")
+    s.add_argument("--speed", type=float, default=1.0, help="circle speed, m/s")
     s.add_argument("--drec", help="write the project's recording format")
     s.add_argument("--udp", type=_hostport, metavar="HOST:PORT", help="send datagrams")
     s.add_argument("--plain", action="store_true", help="plain 8-word ESP8266 datagrams (no timestamps)")
@@ -302,6 +455,45 @@ def build_parser():
     s.add_argument("--out", required=True, help=".json or .yaml")
     s.add_argument("--frame", default="head", choices=("head", "trackref"))
     s.set_defaults(fn=cmd_import_config)
+
+    s = sub.add_parser("motion", help="motion-aware (constant-velocity window) tracking of a recording vs libsurvive")
+    _common(s)
+    s.add_argument("--device", action="append", help="device(s) (default: all)")
+    s.add_argument("--init", default="epnp", choices=sorted(ESTIMATORS), help="estimator for the first pose")
+    s.add_argument("--window", type=float, default=2 * 4 / 120 + 2e-3, help="fit window, s")
+    s.add_argument("--at", default="end", choices=("end", "mid"), help="report the pose at the window end or middle")
+    s.add_argument("--csv"), s.add_argument("--jsonl")
+    s.add_argument("--udp-out", type=_hostport, metavar="HOST:PORT")
+    s.set_defaults(fn=cmd_motion)
+
+    s = sub.add_parser("station-poses", help="station poses from static devices at libsurvive's POSE; compare, write")
+    s.add_argument("recording", nargs="?", default=str(DEFAULT_REC))
+    s.add_argument("--json", help="libsurvive .rec.json (reference stations + OOTX)")
+    s.add_argument("--device", action="append", help="static device(s) to use (default: all)")
+    s.add_argument("--model", default=DEFAULT_MODEL, choices=sorted(MODELS))
+    s.add_argument("--out", help="write the stations file (libsurvive-style JSON) the tracker loads")
+    s.set_defaults(fn=cmd_station_poses)
+
+    s = sub.add_parser("calib-fit", help="fit the ten calibration parameters per station on the simulated scene")
+    s.add_argument("--method", default="board", choices=("board", "motion"),
+                   help="board: planar object at known poses (thesis Fig. 3.8); motion: moving 0.5 m box")
+    s.add_argument("--cycles", type=int, default=4, help="board: cycles per board pose")
+    s.add_argument("--duration", type=float, default=4.0, help="motion: seconds of sweeps")
+    s.add_argument("--motion", default="wander", choices=("wander", "circle"))
+    s.add_argument("--speed", type=float, default=0.3, help="circle speed, m/s")
+    s.add_argument("--noise", type=float, default=65e-6, help="angle noise 1-sigma, rad")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--model", default=DEFAULT_MODEL, choices=sorted(MODELS))
+    s.add_argument("--plot", help="write a residual plot (PNG)")
+    s.set_defaults(fn=cmd_calib_fit)
+
+    s = sub.add_parser("selfcal", help="sensor-position self-calibration from a .drec of a moving object")
+    s.add_argument("drec")
+    s.add_argument("--objects", help="object config (default: from the header)")
+    s.add_argument("--stations", help="libsurvive-style .json with station poses (default: header)")
+    s.add_argument("--model", default=DEFAULT_MODEL, choices=sorted(MODELS))
+    s.add_argument("--out", required=True, help="calibrated object config (.json/.yaml)")
+    s.set_defaults(fn=cmd_selfcal)
     return p
 
 

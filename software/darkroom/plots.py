@@ -31,3 +31,24 @@ def plot_comparison(path, reference, series, title=""):
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+def plot_residuals(path, series, title=""):
+    """Angle-residual figure of a fit: series = {label: (t (K,) s or None, residual (K,) rad)};
+    top: residual over time (urad), bottom: histogram. Writes ``path``."""
+    import numpy as np
+    fig, ax = plt.subplots(2, 1, figsize=(9, 7))
+    for label, (t, r) in series.items():
+        r = np.asarray(r) * 1e6
+        ax[0].plot(np.arange(len(r)) if t is None else t, r, ".", ms=2, label=label)
+        ax[1].hist(r[np.isfinite(r)], bins=80, histtype="step", label=f"{label} rms {np.sqrt(np.nanmean(r ** 2)):.0f} urad")
+    ax[0].set_ylabel("residual [urad]")
+    ax[0].set_xlabel("time [s]")
+    ax[1].set_xlabel("residual [urad]")
+    ax[1].set_yscale("log")
+    ax[0].legend(fontsize=7), ax[1].legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path

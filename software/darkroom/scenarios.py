@@ -69,3 +69,38 @@ def random_poses(n, seed=0, center=TARGET, spread=0.4):
 
 def bench_objects():
     return assign_channels([sphere_object()])
+
+
+def circle(speed, radius=0.4, center=TARGET, R0=None):
+    """Motion scenario (bench, tests): the object's origin runs on a horizontal circle of
+    ``radius`` m around ``center`` at ``speed`` m/s, turning with it about world z
+    (heading along the tangent, omega = speed / radius rad/s; so the angular velocity is
+    constant and the only deviation from constant velocity is the centripetal
+    acceleration speed^2 / radius). R0: orientation at t = 0 (default tilted 30 deg about
+    x so sensors on several sides face the stations). Returns ``t -> (R, p)``."""
+    R0 = Rotation.from_euler("x", 30, degrees=True) if R0 is None else Rotation.from_matrix(R0)
+    c = np.asarray(center, float)
+    om = speed / radius
+
+    def traj(t):
+        a = om * t
+        p = c + radius * np.array([np.cos(a), np.sin(a), 0.0])
+        return (Rotation.from_euler("z", a) * R0).as_matrix(), p
+    return traj
+
+
+def wander(amplitude=(0.8, 0.5, 0.3), periods=(12.0, 9.0, 7.0), tumble_deg=(60.0, 50.0, 90.0),
+           center=TARGET):
+    """Slow Lissajous motion through the volume with a tumbling orientation (for the
+    calibration-from-motion and self-calibration fits, which need many viewpoints):
+    p_i(t) = center_i + amplitude_i sin(2 pi t / periods_i) (m, s); euler xyz angles
+    tumble_deg_i sin(2 pi t / periods_(i+1)). Peak speed ~0.4 m/s. Returns ``t -> (R, p)``."""
+    A, T = np.asarray(amplitude, float), np.asarray(periods, float)
+    tb = np.radians(tumble_deg)
+    c = np.asarray(center, float)
+
+    def traj(t):
+        p = c + A * np.sin(2 * np.pi * t / T)
+        e = tb * np.sin(2 * np.pi * t / np.roll(T, -1) + 0.7)
+        return Rotation.from_euler("xyz", e).as_matrix(), p
+    return traj

@@ -7,7 +7,9 @@ PYTHON ?= python3
 FW_VERSION := $(shell git -C $(FIRMWARE_DIRECTORY) describe --always --dirty 2>/dev/null || echo unknown)
 CFLAGS += -I$(FIRMWARE_DIRECTORY) -I. -DFW_VERSION='"$(FW_VERSION)"' -Wall -Werror
 
-OBJECTS = crt0.o main.o shell.o cmd_sys.o
+# Every .c file of the firmware folder is part of the image; a file for a core that a build
+# does not have compiles to nothing (guarded by that core's CSR_<CORE>_BASE from csr.h).
+OBJECTS = crt0.o $(patsubst %.c,%.o,$(notdir $(wildcard $(FIRMWARE_DIRECTORY)/*.c)))
 
 all: firmware.bin
 

@@ -4,7 +4,8 @@ import pytest
 
 from software.darkroom.cli import build_parser, main
 
-CMDS = ["replay", "compare", "models", "simulate", "track", "listen", "plot", "import-config"]
+CMDS = ["replay", "compare", "models", "simulate", "track", "listen", "plot", "import-config",
+        "motion", "station-poses", "calib-fit", "selfcal"]
 
 
 @pytest.mark.parametrize("cmd", CMDS)
@@ -49,3 +50,20 @@ def test_import_config(tmp_path, session):
 
 def test_parser_builds():
     assert build_parser().prog.startswith("python -m software.darkroom")
+
+
+def test_station_poses_writes_a_file_the_tracker_loads(tmp_path, session, capsys):
+    from .conftest import REC, REC_JSON
+    from software.darkroom.recfile import read_libsurvive_config, stations_from_config
+    out = tmp_path / "stations.json"
+    assert main(["station-poses", str(REC), "--json", str(REC_JSON), "--out", str(out)]) == 0
+    assert "vs libsurvive" in capsys.readouterr().out
+    st = stations_from_config(read_libsurvive_config(out), out)
+    assert [s.index for s in st] == [0, 1] and st[1].cal == session.stations[1].cal
+
+
+def test_new_commands_errors_without_traceback(tmp_path, capsys):
+    assert main(["selfcal", str(tmp_path / "none.drec"), "--out", str(tmp_path / "o.yaml")]) == 2
+    assert main(["station-poses", str(tmp_path / "none.rec.gz"), "--json", str(tmp_path / "none.json")]) == 2
+    err = capsys.readouterr().err
+    assert "none.drec" in err and "none.json" in err and "Traceback" not in err

@@ -24,13 +24,19 @@ def test_de10nano_project_files(de10nano_build):
     qsf = open(os.path.join(gw, "terasic_de10nano.qsf")).read()
     assert "set_global_assignment -name DEVICE 5CSEBA6U23I7" in qsf
     assert re.search(r"-to serial_tx Pin_AH9", qsf) and re.search(r"-to clk50 Pin_V11", qsf)
-    assert "timestamp.v" in qsf                      # the Amaranth core is part of the project
+    assert "timestamp.v" in qsf and "myocontrol.v" in qsf   # the Amaranth cores
+    # MyoControl bus 1 (2 buses x 3 boards): its SCK on GPIO_0[6] = AF7, 3 slave selects.
+    assert re.search(r"-to myo_spi1_sck Pin_AF7", qsf)
+    assert len(re.findall(r"set_location_assignment .* -to myo_spi1_ss_n\[\d\]", qsf)) == 3
     sdc = open(os.path.join(gw, "terasic_de10nano.sdc")).read()
     assert "create_clock" in sdc and "20.0" in sdc   # 50 MHz board clock
     top = open(os.path.join(gw, "terasic_de10nano.v")).read()
     assert "timestamp timestamp(" in top and "VexRiscv VexRiscv(" in top
+    assert "myocontrol myocontrol(" in top
     csr = json.load(open(os.path.join(de10nano_build, "csr.json")))
     assert {"timestamp_latch", "timestamp_value", "timestamp_clk_hz"} <= set(csr["csr_registers"])
+    assert {"myocontrol_setpoint5", "myocontrol_status5", "myocontrol_bus_rate1"} <= \
+        set(csr["csr_registers"])
     assert csr["constants"]["config_clock_frequency"] == 50_000_000
     fw = os.path.join(de10nano_build, "software", "firmware", "firmware.bin")
     assert 1024 < os.path.getsize(fw) < 0x10000

@@ -1,0 +1,122 @@
+"""Base-station poses (thesis DarkRoom buttons G/H) and the stations file the tracker loads.
+
+- :func:`from_static_object`: a static object of known geometry at a known world pose
+  (default: the object frame *is* the world frame) seen by every station: per station the
+  object's pose in the station frame from that station's angles alone (EPnP on the median
+  angle per sensor/axis, then least squares on all its angles), inverted into the station's
+  world pose. Needs >= 6 sensors seen on both axes by each station.
+- :func:`merge_objects`: several static objects at known poses used as one.
+- :func:`refine_from_motion`: the object moved around; all station poses except the gauge
+  station ``fixed`` and one motion state per frame are fitted jointly
+  (:func:`software.darkroom.bundle.bundle`), outliers rejected.
+- :func:`save_stations` writes a libsurvive-style JSON (``lighthouseN.pose`` x y z qw qx qy
+  qz + ``fcal*``) that ``track --stations`` / ``listen --stations`` and
+  :func:`software.darkroom.recfile.stations_from_config` load.
+- :func:`compare_stations`: position (mm) / orientation (deg) differences, absolute and of
+  the gauge-free relative pose of station B seen from station A.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .bundle import bundle, initial_frames, make_frames
+from .estimators import Obs, epnp, refine
+from .lighthouse import Station
+
+
+def _median_obs(obs):
+    """One observation per (station, sensor, axis): the median angle (static object)."""
+    key = obs.station * 100000 + obs.sensor * 2 + obs.axis
+    u, inv = np.unique(key, return_inverse=True)
+    med = np.array([np.median(obs.angle[inv == i]) for i in range(len(u))])
+    first = np.array([np.flatnonzero(inv == i)[0] for i in range(len(u))])
+    return Obs(obs.station[first], obs.axis[first], obs.sensor[first], med)
+
+
+def from_static_object(points, obs, stations, model, object_pose=None):
+    """Station poses from a static object (module doc). ``stations``: Stations whose index
+    and calibration are used (their poses are ignored); ``object_pose``: (R, t) object to
+    world (default identity). Returns (list of Station, {index: rms rad}); a station whose
+    sensors are too few is left out of the list."""
+    R_wo, t_wo = (np.eye(3), np.zeros(3)) if object_pose is None else map(np.asarray, object_pose)
+    out, rms = [], {}
+    med = _median_obs(obs)
+    for s in stations:
+        local = Station(s.index, np.eye(3), np.zeros(3), s.cal, s.name, s.ootx_id)
+        m_med, m_all = med.station == s.index, obs.station == s.index
+        p = epnp(points, med.subset(m_med), [local], model, refine=False) if m_med.any() else None
+        if p is None:
+            continue
+        p = refine(points, obs.subset(m_all), [local], model, p.R, p.t)  # object in station frame
+        R = R_wo @ p.R.T
+        out.append(Station(s.index, R, t_wo - R @ p.t, s.cal, s.name, s.ootx_id))
+        rms[s.index] = p.rms
+    return out, rms
+
+
+def merge_objects(parts):
+    """Several static objects at known world poses as one rigid 'object' in world
+    coordinates: parts = [(points (N,3), Obs, (R, t) object to world)]. Returns (points,
+    Obs) with sensor indices offset per part - two devices metres apart constrain a
+    station's distance far better than one 15 cm device."""
+    pts, st, ax, se, an = [], [], [], [], []
+    n = 0
+    for P, o, (R, t) in parts:
+        pts.append(np.asarray(P) @ np.asarray(R).T + t)
+        st.append(o.station), ax.append(o.axis), se.append(o.sensor + n), an.append(o.angle)
+        n += len(P)
+    return np.vstack(pts), Obs(np.concatenate(st), np.concatenate(ax), np.concatenate(se), np.concatenate(an))
+
+
+def refine_from_motion(points, obs, times, stations, model, fixed=0, frame_s=2 / 30, estimator="mlpe"):
+    """Refine all station poses but ``fixed`` (the world-frame gauge) from a moving object.
+    Returns (list of Station, BundleResult)."""
+    frames = make_frames(times, frame_s)
+    R0, t0 = initial_frames(points, obs, times, frames, stations, model, estimator)
+    fit = tuple(s.index for s in stations if s.index != fixed)
+    res = bundle(points, obs, times, frames, stations, model, R0, t0, fit_pose=fit)
+    return res.stations, res
+
+
+def _cal_json(cal):
+    from .calibration import ZERO_CAL
+    c = cal or ZERO_CAL
+    return {"fcalphase": list(c.phase), "fcaltilt": list(c.tilt), "fcalcurve": list(c.curve),
+            "fcalgibpha": list(c.gibphase), "fcalgibmag": list(c.gibmag)}
+
+
+def save_stations(path, stations, extra=None):
+    """Write stations as libsurvive-style JSON (loadable by ``stations_from_config``)."""
+    d = dict(extra or {})
+    for s in stations:
+        q = Rotation.from_matrix(s.R).as_quat(scalar_first=True)
+        e = {"index": s.index, "pose": [*map(float, s.t), *map(float, q)], **_cal_json(s.cal)}
+        if s.ootx_id is not None:
+            e["id"] = int(s.ootx_id)
+        d[f"lighthouse{s.index}"] = e
+    Path(path).write_text(json.dumps(d, indent=1))
+    return path
+
+
+def _rot_deg(Ra, Rb):
+    return float(np.degrees((Rotation.from_matrix(Ra).inv() * Rotation.from_matrix(Rb)).magnitude()))
+
+
+def compare_stations(est, ref):
+    """Differences of estimated vs reference stations (lists of Station): per index
+    {"pos_mm", "rot_deg"} and, when both have stations 0 and 1, "relative": B in A's frame
+    {"pos_mm", "rot_deg", "baseline_mm"} (independent of the world frame)."""
+    e, r = {s.index: s for s in est}, {s.index: s for s in ref}
+    out = {k: {"pos_mm": float(np.linalg.norm(e[k].t - r[k].t) * 1e3), "rot_deg": _rot_deg(e[k].R, r[k].R)}
+           for k in sorted(set(e) & set(r))}
+    if {0, 1} <= set(e) & set(r):
+        def rel(m):
+            return m[0].R.T @ m[1].R, m[0].R.T @ (m[1].t - m[0].t)
+        (Re, te), (Rr, tr) = rel(e), rel(r)
+        out["relative"] = {"pos_mm": float(np.linalg.norm(te - tr) * 1e3), "rot_deg": _rot_deg(Re, Rr),
+                           "baseline_mm": float((np.linalg.norm(te) - np.linalg.norm(tr)) * 1e3)}
+    return out

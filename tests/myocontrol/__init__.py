@@ -1,0 +1,1 @@
+"""MyoControl tests (package so module names cannot clash with other test folders)."""
