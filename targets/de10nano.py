@@ -7,6 +7,7 @@ initialisation files, build script) and stops before synthesis unless ``quartus_
 PATH.
 """
 import os
+import re
 import shutil
 import subprocess
 
@@ -63,6 +64,27 @@ class DE10NanoRoboySoC(RoboySoC):
             self.add_ethernet(phy=self.ethphy)
 
 
+def _make_portable(gw):
+    """Copy every source the .qsf names by absolute path (VexRiscv.v in the venv, the cores'
+    Verilog) into gateware/src/ and point the .qsf there, so the gateware folder alone can be
+    moved to a machine with Quartus."""
+    qsf = os.path.join(gw, f"{BUILD_NAME}.qsf")
+    src = os.path.join(gw, "src")
+    os.makedirs(src, exist_ok=True)
+    lines = []
+    with open(qsf) as f:
+        for line in f:
+            m = re.match(r"(set_global_assignment -name \w+_FILE )(/\S+)(.*)", line)
+            if m and os.path.dirname(m.group(2)) != gw:
+                shutil.copy(m.group(2), src)
+                line = f"{m.group(1)}src/{os.path.basename(m.group(2))}{m.group(3)}\n"
+            elif m:
+                line = f"{m.group(1)}{os.path.basename(m.group(2))}{m.group(3)}\n"
+            lines.append(line)
+    with open(qsf, "w") as f:
+        f.writelines(lines)
+
+
 def build(out_dir, plan, uart_baudrate=115200, run_quartus=None, log=print, verbose=False):
     """Generate the Quartus project and firmware; run Quartus only if it is installed.
 
@@ -78,6 +100,7 @@ def build(out_dir, plan, uart_baudrate=115200, run_quartus=None, log=print, verb
         add_firmware(builder)
         builder.build(build_name=BUILD_NAME, run=False)
     finish_build(soc_, out_dir)
+    _make_portable(os.path.join(out_dir, "gateware"))
     with open(os.path.join(out_dir, "pinout.md"), "w") as f:
         f.write("# DE10-Nano GPIO header pin plan\n\n" + plan.markdown())
     quartus = shutil.which("quartus_sh")

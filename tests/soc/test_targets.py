@@ -24,7 +24,8 @@ def test_de10nano_project_files(de10nano_build):
     qsf = open(os.path.join(gw, "terasic_de10nano.qsf")).read()
     assert "set_global_assignment -name DEVICE 5CSEBA6U23I7" in qsf
     assert re.search(r"-to serial_tx Pin_AH9", qsf) and re.search(r"-to clk50 Pin_V11", qsf)
-    assert "timestamp.v" in qsf and "myocontrol.v" in qsf   # the Amaranth cores
+    assert "SYSTEMVERILOG_FILE src/timestamp.v" in qsf and "src/myocontrol.v" in qsf
+    assert "SYSTEMVERILOG_FILE src/VexRiscv.v" in qsf and not re.search(r"_FILE /", qsf)
     # MyoControl bus 1 (2 buses x 3 boards): its SCK on GPIO_0[6] = AF7, 3 slave selects.
     assert re.search(r"-to myo_spi1_sck Pin_AF7", qsf)
     assert len(re.findall(r"set_location_assignment .* -to myo_spi1_ss_n\[\d\]", qsf)) == 3
