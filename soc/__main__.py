@@ -40,6 +40,9 @@ def _default_out(target):
 # MyoControl defaults: the thesis' 6 boards on one bus on the board; 2 virtual boards in the
 # sim (each virtual board is a gateware plant model, slowing the simulation).
 DEFAULT_BUSES = {"de10nano": (1, 6), "sim": (1, 2)}
+# Lighthouse sensors: 16 header inputs on the board; 4 sensors lit by the virtual lighthouse
+# pair in the sim.
+DEFAULT_SENSORS = {"de10nano": 16, "sim": 4}
 
 
 def _buses(args, target):
@@ -48,9 +51,14 @@ def _buses(args, target):
             boards if args.boards_per_bus is None else args.boards_per_bus)
 
 
+def _sensors(args, target):
+    return DEFAULT_SENSORS[target] if args.sensors is None else args.sensors
+
+
 def cmd_build(args):
     out = args.out or _default_out(args.target)
     args.spi_buses, args.boards_per_bus = _buses(args, args.target)
+    args.sensors = _sensors(args, args.target)
     if args.target == "de10nano":
         try:
             plan = plan_pins(spi_buses=args.spi_buses, boards_per_bus=args.boards_per_bus,
@@ -67,9 +75,9 @@ def cmd_build(args):
             from soc.estimate import estimate, format_report
             print(format_report(estimate(os.path.join(out, "gateware"), de10nano.BUILD_NAME)))
     else:
-        if args.pin or args.esp_bridge or args.sensors:
-            sys.exit("error: --pin/--esp-bridge/--sensors plan DE10-Nano header pins; the sim "
-                     "target has no board I/O")
+        if args.pin or args.esp_bridge:
+            sys.exit("error: --pin/--esp-bridge place DE10-Nano header pins; the sim target "
+                     "has no board I/O")
         if args.estimate:
             sys.exit("error: --estimate needs --target de10nano")
         from targets import sim
@@ -80,7 +88,8 @@ def _sim_build(out, args):
     from targets import sim
     buses, boards = _buses(args, "sim")
     try:
-        sim.build(out, ethernet=args.ethernet, spi_buses=buses, boards_per_bus=boards)
+        sim.build(out, ethernet=args.ethernet, spi_buses=buses, boards_per_bus=boards,
+                  sensors=_sensors(args, "sim"))
     except ValueError as e:           # e.g. more CSRs than a CSR page holds
         sys.exit(f"error: {e}")
 
@@ -113,7 +122,8 @@ def cmd_demo(args):
         print(f"[demo] firmware prompt after {time.time() - t0:.2f} s wall time")
         for cmd in ("version", "help", "uptime", "regs timestamp", "motors",
                     "motor 0 gains 192 0 0", "motor 0 on", "step 0 9000 100 20", "motors",
-                    "simboard 1 unplug", "motors", "simboard 1 plug", "myo"):
+                    "simboard 1 unplug", "motors", "simboard 1 plug", "myo",
+                    "lh table 100", "lh hits 4", "lh rejects"):
             print(f"roboy> {cmd}")
             print(con.command(cmd, timeout=120), end="")
     print("[demo] done")
@@ -135,6 +145,9 @@ def _myo_args(p, sim_only=False):
                         "virtual motor boards")
     p.add_argument("--boards-per-bus", type=_range(1, 16, "--boards-per-bus"), default=None,
                    help="motor boards (slave selects) per bus, 1..16 (default: de10nano 6, sim 2)")
+    p.add_argument("--sensors", type=_range(0, 64, "--sensors"), default=None,
+                   help="lighthouse sensor decoders, 0..64 (default: de10nano 16 header inputs, "
+                        "sim 4 lit by the virtual lighthouse pair)")
     if sim_only:
         p.add_argument("--ethernet", action="store_true", help="LiteEth MAC on a TAP device "
                        "(run only inside a network namespace)")
@@ -149,8 +162,6 @@ def main(argv=None):
     b.add_argument("--target", required=True, choices=TARGETS, help="de10nano or sim")
     b.add_argument("--out", help="build folder (default build/<target>)")
     _myo_args(b)
-    b.add_argument("--sensors", type=_range(0, 64, "--sensors"), default=0,
-                   help="lighthouse sensor inputs (0..64)")
     b.add_argument("--ethernet", action="store_true",
                    help="LiteEth MAC: de10nano RMII PHY on GPIO_1[0..9]; sim: TAP device")
     b.add_argument("--esp-bridge", action="store_true", help="ESP8266 SPI bridge pins")

@@ -46,12 +46,14 @@ class AmaranthCore(LiteXModule, AutoCSR):
     name : str, the instance name; also the Verilog module name and the CSR prefix
     out_dir : str, where the Verilog goes (build output)
     ios : dict, Verilog port name (e.g. ``"spi__sck"``) -> migen Signal / pad to connect
+    regmap : the component's RegisterMap (default: ``component.regmap``)
     """
 
-    def __init__(self, platform, component, name, out_dir, ios=None):
+    def __init__(self, platform, component, name, out_dir, ios=None, regmap=None):
         if not re.match(r"^[a-z][a-z0-9_]*$", name):
             raise ValueError(f"instance name {name!r} must be lower_snake_case")
-        regmap = getattr(component, "regmap", None)
+        regmap = regmap if regmap is not None else getattr(component, "regmap", None)
+        self.regmap = regmap
         ios = dict(ios or {})
         ports = component_ports(component)
         unknown = sorted(set(ios) - set(ports))

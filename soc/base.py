@@ -11,6 +11,7 @@ import os
 from litex.soc.integration.common import get_mem_data
 from litex.soc.integration.soc_core import SoCCore
 
+from cores.lighthouse import Lighthouse
 from cores.myocontrol import MyoControl
 from cores.timestamp import Timestamp
 from soc.amaranth_core import AmaranthCore
@@ -39,12 +40,13 @@ class RoboySoC(SoCCore):
         self.amaranth_cores = {}
         self.add_amaranth_core("timestamp", Timestamp(SYS_CLK_HZ))
 
-    def add_amaranth_core(self, name, component, ios=None):
-        regmap = getattr(component, "regmap", None)
+    def add_amaranth_core(self, name, component, ios=None, regmap=None):
+        regmap = regmap if regmap is not None else getattr(component, "regmap", None)
         if regmap is not None and regmap.csr_words > CSR_PAGE_WORDS:
             raise ValueError(f"{name}: {regmap.csr_words} CSR words exceed one CSR page "
                              f"({CSR_PAGE_WORDS} words): use fewer buses/boards/sensors")
-        core = AmaranthCore(self.platform, component, name, os.path.join(self.out_dir, "amaranth"), ios)
+        core = AmaranthCore(self.platform, component, name, os.path.join(self.out_dir, "amaranth"),
+                            ios, regmap)
         setattr(self, name, core)
         self.amaranth_cores[name] = (component, core)
         return core
@@ -59,10 +61,21 @@ class RoboySoC(SoCCore):
                 ios[f"spi{b}__{k}"] = sig
         return self.add_amaranth_core("myocontrol", comp, ios)
 
+    def add_lighthouse(self, sensors, sensor_pins, uart_tx=None, esp=None):
+        """Lighthouse decoders on ``sensor_pins`` (N bits), stamped with the timestamp core's
+        counter; ``uart_tx`` / ``esp`` (pads with sck, mosi, cs_n) are the bridges' pins."""
+        comp = Lighthouse(sensors, clk_hz=SYS_CLK_HZ)
+        ios = {"sensors": sensor_pins, "timestamp": self.timestamp.ports["count"]}
+        if uart_tx is not None:
+            ios["uart_tx"] = uart_tx
+        if esp is not None:
+            ios.update({"esp_sck": esp.sck, "esp_mosi": esp.mosi, "esp_cs_n": esp.cs_n})
+        return self.add_amaranth_core("lighthouse", comp, ios, regmap=comp.regs)
+
     @property
     def regmaps(self):
-        return {name: comp.regmap for name, (comp, _) in self.amaranth_cores.items()
-                if getattr(comp, "regmap", None) is not None}
+        return {name: core.regmap for name, (_, core) in self.amaranth_cores.items()
+                if core.regmap is not None}
 
     def do_finalize(self):
         super().do_finalize()

@@ -9,7 +9,7 @@ Allocation (why this order): the RMII PHY needs its 50 MHz reference clock on a 
 its data pins, so it takes GPIO_1[0..9] first (a DP83848 breakout plugs there, as in the
 thesis); MyoControl SPI buses follow on GPIO_0 (one SCK/MOSI/MISO triple plus one slave select
 per board, bus after bus); lighthouse sensors fill the remaining pins; the ESP8266 bridge
-takes four pins after them.
+takes three pins (SCK, MOSI, CS; the ESP never answers) after them.
 """
 from dataclasses import dataclass, field
 
@@ -90,17 +90,21 @@ def plan_pins(spi_buses=0, boards_per_bus=0, sensors=0, ethernet=False, esp_brid
                                       ("miso", [f"myo{b}_miso"]),
                                       ("ss_n", [f"myo{b}_ss{n}_n" for n in range(boards_per_bus)])]))
     if sensors:
-        wanted.append(("lighthouse", 0, [("sensors", [f"lh_sensor{s}" for s in range(sensors)])]))
+        # The OOTX UART bridge's TX goes with the sensors (thesis: frames to a host UART).
+        wanted.append(("lighthouse", 0, [("sensors", [f"lh_sensor{s}" for s in range(sensors)]),
+                                         ("uart_tx", ["lh_uart_tx"])]))
     if esp_bridge:
+        if not sensors:
+            raise PinError("--esp-bridge forwards lighthouse results: it needs --sensors >= 1")
         wanted.append(("esp_spi", 0, [("sck", ["esp_sck"]), ("mosi", ["esp_mosi"]),
-                                      ("miso", ["esp_miso"]), ("cs_n", ["esp_cs_n"])]))
+                                      ("cs_n", ["esp_cs_n"])]))
 
     signals = [sig for _, _, subs in wanted for _, sigs in subs for sig in sigs]
     total = len(_all_pins())
     if len(signals) > total:
         counts = (f"{len(RMII_SIGNALS) * ethernet} RMII, {spi_buses} SPI bus(es) x (3 + "
                   f"{boards_per_bus} slave selects) = {spi_buses * (3 + boards_per_bus)}, "
-                  f"{sensors} lighthouse sensors, {4 * esp_bridge} ESP8266")
+                  f"{sensors} lighthouse sensors + {int(bool(sensors))} OOTX UART, {3 * esp_bridge} ESP8266")
         raise PinError(f"the options need {len(signals)} header pins but the DE10-Nano's GPIO "
                        f"headers have {total} ({counts})")
 

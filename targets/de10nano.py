@@ -56,6 +56,10 @@ class DE10NanoRoboySoC(RoboySoC):
                 pads = platform.request("myo_spi", b)
                 return {"sck": pads.sck, "mosi": pads.mosi, "miso": pads.miso, "ss_n": pads.ss_n}
             self.add_myocontrol(plan.spi_buses, plan.boards_per_bus, bus_pads)
+        if plan.sensors:
+            lh = platform.request("lighthouse")
+            esp = platform.request("esp_spi") if "esp_sck" in plan.assign else None
+            self.add_lighthouse(plan.sensors, lh.sensors, uart_tx=lh.uart_tx, esp=esp)
         if "eth_ref_clk" in plan.assign:
             # External RMII PHY (e.g. DP83848) on GPIO_1: the FPGA drives its 50 MHz reference
             # clock from sys, so PHY and MAC share one clock.

@@ -63,8 +63,12 @@ class SimRoboySoC(RoboySoC):
     ``ethernet``: a LiteEth MAC on LiteEth's PHY model (frames to/from a host TAP device).
     """
 
-    def __init__(self, out_dir, ethernet=False, spi_buses=1, boards_per_bus=2):
-        platform = SimPlatform("SIM", _io)
+    def __init__(self, out_dir, ethernet=False, spi_buses=1, boards_per_bus=2, sensors=0):
+        io = list(_io)
+        if sensors:
+            # Driven by the lhplayer sim module from a pulse schedule (virtual lighthouses).
+            io.append(("lighthouse", 0, Subsignal("sensors", Pins(sensors))))
+        platform = SimPlatform("SIM", io)
         self.crg = CRG(platform.request("sys_clk"))
         RoboySoC.__init__(self, platform, out_dir, ident="Roboy SoC (Verilator sim)",
                           uart_name="sim")
@@ -85,6 +89,8 @@ class SimRoboySoC(RoboySoC):
                                             "plugged": self.simboards.plugged.storage[
                                                 b * boards_per_bus:(b + 1) * boards_per_bus]})
             self.add_myocontrol(spi_buses, boards_per_bus, lambda b: buses[b])
+        if sensors:
+            self.add_lighthouse(sensors, platform.request("lighthouse").sensors)
         if ethernet:
             self.ethphy = LiteEthPHYModel(platform.request("eth"))
             self.add_ethernet(phy=self.ethphy)
@@ -94,11 +100,16 @@ def gateware_dir(out_dir):
     return os.path.join(out_dir, "gateware")
 
 
-def _sim_config(uart_port, max_cycles, tap=None, tap_ip=None):
+LH_SCHEDULE = "lighthouse.lhps"   # in the gateware folder, the sim's working directory
+
+
+def _sim_config(uart_port, max_cycles, tap=None, tap_ip=None, sensors=0):
     cfg = SimConfig()
     cfg.add_clocker("sys_clk", freq_hz=SYS_CLK_HZ)
     cfg.add_module("uart_tcp", "serial", args={"port": str(uart_port)})
     cfg.add_module("simctl", [], args={"max_cycles": str(max_cycles)})
+    if sensors:
+        cfg.add_module("lhplayer", "lighthouse", args={"file": LH_SCHEDULE, "loop": "1"})
     if tap is not None:
         # LiteX's ethernet module opens (creating if needed) the TAP `tap` and gives it
         # `tap_ip`: needs root, so run it only inside a network namespace (see README).
@@ -133,8 +144,18 @@ def _source_hash(gw):
     return h.hexdigest()
 
 
+def write_lighthouse_scene(out_dir, sensors, duration_s=0.5):
+    """The virtual lighthouse pair's light for ``sensors`` sensors (sim/lighthouse/vlh.py demo
+    scene: two stations, a slowly turning object), played in a loop by lhplayer."""
+    from sim.lighthouse.vlh import demo_scene, generate
+    schedule, truth = generate(demo_scene(sensors), duration_s, clk_hz=SYS_CLK_HZ)
+    os.makedirs(gateware_dir(out_dir), exist_ok=True)
+    schedule.save(os.path.join(gateware_dir(out_dir), LH_SCHEDULE))
+    return schedule, truth
+
+
 def build(out_dir, uart_port=2345, max_cycles=0, log=print, opt_level="O3", verbose=False,
-          ethernet=False, spi_buses=1, boards_per_bus=2):
+          ethernet=False, spi_buses=1, boards_per_bus=2, sensors=0):
     """Generate the SoC, compile BIOS + firmware, and (if sources changed) the Verilator model."""
     t0 = time.time()
     out_dir = os.path.abspath(out_dir)
@@ -146,20 +167,24 @@ def build(out_dir, uart_port=2345, max_cycles=0, log=print, opt_level="O3", verb
     shutil.copytree(SIM_MODULES, mods)
     with build_log(os.path.join(out_dir, "build.log"), verbose):
         soc = SimRoboySoC(out_dir, ethernet=ethernet, spi_buses=spi_buses,
-                          boards_per_bus=boards_per_bus)
+                          boards_per_bus=boards_per_bus, sensors=sensors)
         builder = Builder(soc, output_dir=out_dir, compile_gateware=False,
                           csr_json=os.path.join(out_dir, "csr.json"),
                           csr_csv=os.path.join(out_dir, "csr.csv"))
         add_firmware(builder)
         builder.build(sim_config=_sim_config(uart_port, max_cycles,
-                                             *(("tap0", "192.168.1.100") if ethernet else ())),
+                                             *(("tap0", "192.168.1.100") if ethernet
+                                               else (None, None)), sensors=sensors),
                       run=False,
                       extra_mods=sorted(os.listdir(SIM_MODULES)), extra_mods_path=mods,
                       opt_level=opt_level, interactive=False)
     finish_build(soc, out_dir)
+    if sensors:
+        log(f"[sim] writing the virtual lighthouse scene for {sensors} sensors")
+        write_lighthouse_scene(out_dir, sensors)
     with open(os.path.join(out_dir, "roboy_build.json"), "w") as f:
         json.dump({"target": "sim", "ethernet": ethernet, "spi_buses": spi_buses,
-                   "boards_per_bus": boards_per_bus}, f)
+                   "boards_per_bus": boards_per_bus, "sensors": sensors}, f)
     gw = gateware_dir(out_dir)
     stamp = os.path.join(gw, "obj_dir", ".roboy-src-hash")
     digest = _source_hash(gw)
@@ -180,9 +205,10 @@ def build(out_dir, uart_port=2345, max_cycles=0, log=print, opt_level="O3", verb
 
 def write_config(out_dir, uart_port=2345, max_cycles=0, tap="tap0", tap_ip="192.168.1.100"):
     """Rewrite sim_config.js (port, cycle limit, TAP) of an existing build without rebuilding."""
-    eth = (tap, tap_ip) if _features(out_dir).get("ethernet") else ()
+    feat = _features(out_dir)
+    eth = (tap, tap_ip) if feat.get("ethernet") else (None, None)
     with open(os.path.join(gateware_dir(out_dir), "sim_config.js"), "w") as f:
-        f.write(_sim_config(uart_port, max_cycles, *eth).get_json())
+        f.write(_sim_config(uart_port, max_cycles, *eth, sensors=feat.get("sensors", 0)).get_json())
 
 
 def run(out_dir, uart_port=2345, max_cycles=0, tap="tap0", tap_ip="192.168.1.100", **popen):

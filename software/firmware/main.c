@@ -1,9 +1,11 @@
-/* Roboy SoC firmware entry: banner, then the console shell. */
+/* Roboy SoC firmware entry: banner, then the console shell; the POWERLINK node (pl.c) is
+ * polled between keystrokes so the cycle keeps running while the console is used. */
 #include <stdio.h>
 
 #include <irq.h>
 #include <libbase/uart.h>
 
+#include "pl.h"
 #include "shell.h"
 
 int main(void)
@@ -15,6 +17,10 @@ int main(void)
 	uart_init();
 	printf("\nroboy-soc firmware " FW_VERSION "\n");
 	printf("type 'help' for commands\n");
-	shell_run();
+	fputs(SHELL_PROMPT, stdout);
+	for (;;) {
+		shell_poll();
+		pl_poll();
+	}
 	return 0;
 }

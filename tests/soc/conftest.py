@@ -18,7 +18,7 @@ def free_port():
 @pytest.fixture(scope="session")
 def sim_build():
     from targets import sim
-    sim.build(SIM_OUT)
+    sim.build(SIM_OUT, spi_buses=1, boards_per_bus=2, sensors=4)     # the `make sim` defaults
     return SIM_OUT
 
 

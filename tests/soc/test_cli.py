@@ -27,7 +27,7 @@ def test_unknown_target():
 
 @pytest.mark.parametrize("args, message", [
     (["--spi-buses", "4", "--boards-per-bus", "8", "--sensors", "40"],
-     "the options need 84 header pins but the DE10-Nano's GPIO headers have 72"),
+     "the options need 85 header pins but the DE10-Nano's GPIO headers have 72"),
     (["--spi-buses", "1", "--pin", "myo0_sck=gpio0:3", "--pin", "myo0_miso=gpio0:3"],
      "myo0_miso and myo0_sck both assigned to GPIO0[3]"),
     (["--sensors", "65"], "--sensors must be in 0..64, not 65"),
@@ -43,7 +43,7 @@ def test_bad_de10nano_options_generate_nothing(tmp_path, args, message):
 
 
 def test_pin_options_refused_for_sim(tmp_path):
-    r = run("build", "--target", "sim", "--out", str(tmp_path / "s"), "--sensors", "4")
+    r = run("build", "--target", "sim", "--out", str(tmp_path / "s"), "--pin", "myo0_sck=gpio0:1")
     assert r.returncode != 0 and "the sim target has no board I/O" in r.stderr
 
 

@@ -14,7 +14,7 @@ DE10_OUT = os.path.join(REPO, "build", "test-de10nano")
 def de10nano_build():
     from soc.pins import plan_pins
     from targets import de10nano
-    plan = plan_pins(spi_buses=2, boards_per_bus=3, sensors=8, ethernet=True)
+    plan = plan_pins(spi_buses=2, boards_per_bus=3, sensors=8, ethernet=True, esp_bridge=True)
     de10nano.build(DE10_OUT, plan, run_quartus=False)
     return DE10_OUT
 
@@ -33,11 +33,13 @@ def test_de10nano_project_files(de10nano_build):
     assert "create_clock" in sdc and "20.0" in sdc   # 50 MHz board clock
     top = open(os.path.join(gw, "terasic_de10nano.v")).read()
     assert "timestamp timestamp(" in top and "VexRiscv VexRiscv(" in top
-    assert "myocontrol myocontrol(" in top
+    assert "myocontrol myocontrol(" in top and "lighthouse lighthouse(" in top
+    assert re.search(r"-to lighthouse_sensors\[7\] Pin_AD17", qsf)    # GPIO_0[19]
+    assert re.search(r"-to esp_spi_cs_n Pin_AB23", qsf)              # GPIO_0[23]
     csr = json.load(open(os.path.join(de10nano_build, "csr.json")))
     assert {"timestamp_latch", "timestamp_value", "timestamp_clk_hz"} <= set(csr["csr_registers"])
-    assert {"myocontrol_setpoint5", "myocontrol_status5", "myocontrol_bus_rate1"} <= \
-        set(csr["csr_registers"])
+    assert {"myocontrol_setpoint5", "myocontrol_status5", "myocontrol_bus_rate1",
+            "lighthouse_latest7", "lighthouse_hit_ts", "lighthouse_ootx_id1"} <= set(csr["csr_registers"])
     assert csr["constants"]["config_clock_frequency"] == 50_000_000
     fw = os.path.join(de10nano_build, "software", "firmware", "firmware.bin")
     assert 1024 < os.path.getsize(fw) < 0x10000

@@ -1,0 +1,55 @@
+/* POWERLINK node: common state, counters, event log and the polled main loop hook. */
+#ifndef PL_H
+#define PL_H
+#include <stdint.h>
+#include "pl_defs.h"
+
+enum pl_role { PL_ROLE_NONE, PL_ROLE_CN, PL_ROLE_MN };
+
+/* Rejections are counted here (never a crash): `pl status` prints them. */
+struct pl_counters {
+	uint32_t rx_pl;          /* POWERLINK frames addressed to us */
+	uint32_t oversized;      /* longer than 1514 bytes */
+	uint32_t truncated;      /* shorter than its message type / size field needs */
+	uint32_t bad_mtyp;       /* unknown MessageType */
+	uint32_t bad_service;    /* unknown ASnd ServiceID / SoA service */
+	uint32_t nmt_rejected;   /* NMT command not allowed in the current state / unknown */
+	uint32_t sdo_aborts;     /* SDO requests answered with an abort */
+	uint32_t sdo_seq_errors; /* SDO frames outside a valid connection */
+	uint32_t soc_lost;       /* CN: loss of SoC -> PreOp1 */
+	uint32_t async_overrun;  /* CN: async response replaced before it was sent */
+};
+
+struct pl_node {
+	enum pl_role role;
+	uint8_t node_id;
+	uint8_t nmt;             /* own NMT state, wire code */
+	uint64_t state_since;    /* sys cycles */
+	struct pl_counters cnt;
+};
+extern struct pl_node pl;
+
+void pl_poll(void);                 /* run from the main loop between shell polls */
+void pl_set_state(uint8_t st);      /* logs the transition */
+void pl_log(const char *fmt, ...);  /* event log ring, shown by `pl log` */
+void pl_log_dump(void);
+uint64_t pl_now(void);              /* sys cycles */
+uint64_t pl_us_to_cycles(uint32_t us);
+uint32_t pl_cycles_to_us(uint64_t c);
+/* Checks the length a message type needs; returns 0 if the frame is acceptable. */
+int pl_check_frame(const uint8_t *f, int len);
+
+/* CN (pl_cn.c) */
+void cn_start(uint8_t node_id);
+void cn_frame(const uint8_t *f, int len);
+void cn_tick(void);
+
+/* MN (pl_mn.c) */
+int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns);
+void mn_frame(const uint8_t *f, int len);
+void mn_tick(void);
+
+/* SDO server (pl_sdo.c): handles an ASnd SDO frame, builds the reply in out (or returns 0). */
+int sdo_server(const uint8_t *f, int len, uint8_t *out);
+void sdo_server_reset(void);
+#endif

@@ -1,0 +1,230 @@
+/* Console commands of the POWERLINK node (`pl ...`). Output is line-oriented `key: value` /
+ * `key=value` text so tests and people read the same thing. */
+#include <generated/csr.h>
+#ifdef CSR_ETHMAC_BASE
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "od.h"
+#include "pl.h"
+#include "pl_eth.h"
+#include "pl_mn.h"
+#include "shell.h"
+#include "sys.h"
+
+static void counters(void)
+{
+	const struct pl_counters *c = &pl.cnt;
+	printf("rx=%u tx=%u rx_pl=%u foreign=%u not_for_us=%u hw_dropped=%u\n",
+	       (unsigned)pl_eth_stats.rx, (unsigned)pl_eth_stats.tx, (unsigned)c->rx_pl,
+	       (unsigned)pl_eth_stats.rx_foreign, (unsigned)pl_eth_stats.rx_not_for_us,
+	       (unsigned)pl_eth_stats.rx_dropped_hw);
+	printf("oversized=%u truncated=%u bad_mtyp=%u bad_service=%u nmt_rejected=%u\n",
+	       (unsigned)c->oversized, (unsigned)c->truncated, (unsigned)c->bad_mtyp,
+	       (unsigned)c->bad_service, (unsigned)c->nmt_rejected);
+	printf("sdo_aborts=%u sdo_seq_errors=%u soc_lost=%u async_overrun=%u\n",
+	       (unsigned)c->sdo_aborts, (unsigned)c->sdo_seq_errors, (unsigned)c->soc_lost,
+	       (unsigned)c->async_overrun);
+}
+
+static int status(void)
+{
+	static const char *roles[] = {"none", "CN", "MN"};
+	printf("role: %s\nnode: %u\nstate: %s (0x%02x)\n", roles[pl.role], pl.node_id,
+	       pl_state_name(pl.nmt), pl.nmt);
+	counters();
+	return 0;
+}
+
+static int nodes(void)
+{
+	static const char *steps[] = {"ident", "status", "sdo", "enable_rto", "start", "operational"};
+	for (int i = 0; i < mn.ncns; i++) {
+		struct mn_cn *c = &mn.cn[i];
+		printf("cn %u: state=%s step=%s iso=%u boots=%u losses=%u pres_ok=%u pres_miss=%u "
+		       "lat_us=%u/%u/%u\n", c->id, pl_state_name(c->nmt), steps[c->step], c->in_iso,
+		       (unsigned)c->boots, (unsigned)c->losses, (unsigned)c->pres_ok,
+		       (unsigned)c->pres_miss, (unsigned)c->lat_min_us,
+		       (unsigned)(c->pres_ok ? c->lat_sum_us / c->pres_ok : 0),
+		       (unsigned)c->lat_max_us);
+	}
+	return 0;
+}
+
+static int stats(void)
+{
+	const struct mn_stats *s = &mn.st;
+	uint32_t n = s->periods ? s->periods : 1;
+	printf("cycle_us=%u pres_timeout_us=%u threshold=%u\n", (unsigned)mn.cycle_us,
+	       (unsigned)mn.pres_timeout_us, (unsigned)mn.threshold);
+	printf("cycles=%u overruns=%u late_pres=%u unexpected=%u\n", (unsigned)s->cycles,
+	       (unsigned)s->overruns, (unsigned)s->late_pres, (unsigned)s->unexpected);
+	printf("period_us min=%u avg=%u max=%u busy_max_us=%u\n",
+	       (unsigned)(s->period_min_us == 0xFFFFFFFF ? 0 : s->period_min_us),
+	       (unsigned)(s->period_sum_us / n), (unsigned)s->period_max_us,
+	       (unsigned)s->busy_max_us);
+	printf("boot_to_operational_us=%u\n", s->boot_done ?
+	       (unsigned)pl_cycles_to_us(s->boot_done - s->boot_start) : 0);
+	return 0;
+}
+
+static void motors(const uint8_t *pres)
+{
+	for (int m = 0; m < PL_MOTORS; m++) {
+		const uint8_t *p = pres + m * PRES_MOTOR_BYTES;
+		printf("motor %d: position=%d velocity=%d displacement=%d current=%d status=0x%04x\n",
+		       m + 1, (int)(int32_t)rd32(p), (int)(int16_t)rd16(p + 4),
+		       (int)(int16_t)rd16(p + 6), (int)(int16_t)rd16(p + 8), rd16(p + 10));
+	}
+}
+
+static int need_mn(void)
+{
+	if (pl.role != PL_ROLE_MN) {
+		printf("error: not running as MN (use 'pl mn ...')\n");
+		return 1;
+	}
+	return 0;
+}
+
+static int cmd_sdo(int argc, char **argv)
+{
+	unsigned int node, index, sub, value = 0, size = 4;
+	int write = argc > 2 && !strcmp(argv[2], "write");
+	if (need_mn())
+		return 1;
+	if (argc < 6 || shell_parse_u32(argv[3], &node) || shell_parse_u32(argv[4], &index) ||
+	    shell_parse_u32(argv[5], &sub) || (write && (argc < 7 || shell_parse_u32(argv[6], &value)))
+	    || (write && argc > 7 && shell_parse_u32(argv[7], &size))) {
+		printf("usage: pl sdo read <node> <index> <sub> | pl sdo write <node> <index> <sub> "
+		       "<value> [size]\n");
+		return 1;
+	}
+	struct mn_cn *c = mn_find(node);
+	if (!c || !c->in_iso) {
+		printf("error: CN %u is not in the cycle\n", node);
+		return 1;
+	}
+	if (mn_sdo_start(c, write, index, sub, value, size)) {
+		printf("error: an SDO transfer to CN %u is already running\n", node);
+		return 1;
+	}
+	/* keep the cycle running while we wait; the client gives up by itself after SDO_WAIT_CYCLES */
+	while (mn_sdo_busy(c))
+		pl_poll();
+	if (c->sdo_result == 0xFFFFFFFF)
+		printf("sdo: timeout\n");
+	else if (c->sdo_result)
+		printf("sdo: abort 0x%08x\n", (unsigned)c->sdo_result);
+	else if (write)
+		printf("sdo: ok\n");
+	else
+		printf("sdo: value=%u (0x%x) size=%d\n", (unsigned)c->sdo_value,
+		       (unsigned)c->sdo_value, c->sdo_size);
+	return 0;
+}
+
+static int cmd_pl(int argc, char **argv)
+{
+	unsigned int a, b, v;
+	const char *sub = argc > 1 ? argv[1] : "status";
+	if (!strcmp(sub, "status"))
+		return status();
+	if (!strcmp(sub, "log")) {
+		pl_log_dump();
+		return 0;
+	}
+	if (!strcmp(sub, "node")) {
+		if (argc < 3 || shell_parse_u32(argv[2], &a) || a < 1 || a > 239) {
+			printf("usage: pl node <1..239> [basic-ethernet-timeout-us]\n");
+			return 1;
+		}
+		cn_start(a);
+		if (argc > 3 && !shell_parse_u32(argv[3], &v))
+			od.basic_eth_timeout_us = v;
+		return status();
+	}
+	if (!strcmp(sub, "mn")) {
+		uint8_t cns[MN_MAX_CNS];
+		int n = 0;
+		if (argc < 4 || shell_parse_u32(argv[2], &a) || a < 1000) {
+			printf("usage: pl mn <cycle-us >= 1000> <cn-id> [cn-id ...]\n");
+			return 1;
+		}
+		for (int i = 3; i < argc; i++) {
+			if (shell_parse_u32(argv[i], &b) || b < 1 || b > 239 || n == MN_MAX_CNS) {
+				printf("error: bad CN id '%s'\n", argv[i]);
+				return 1;
+			}
+			cns[n++] = b;
+		}
+		mn_start(a, cns, n);
+		return status();
+	}
+	if (!strcmp(sub, "stop")) {
+		pl.role = PL_ROLE_NONE;
+		pl.nmt = ST_OFF;
+		timer0_en_write(0);
+		return 0;
+	}
+	if (!strcmp(sub, "nodes"))
+		return need_mn() || nodes();
+	if (!strcmp(sub, "stats"))
+		return need_mn() || stats();
+	if (!strcmp(sub, "sdo"))
+		return cmd_sdo(argc, argv);
+	if (!strcmp(sub, "set")) {
+		/* pl set <node> <motor|0=all> <setpoint> [mode] */
+		unsigned int mode = 0;
+		struct mn_cn *c;
+		if (need_mn())
+			return 1;
+		if (argc < 5 || shell_parse_u32(argv[2], &a) || shell_parse_u32(argv[3], &b) ||
+		    b > PL_MOTORS || !(c = mn_find(a)) || (argc > 5 && shell_parse_u32(argv[5], &mode))) {
+			printf("usage: pl set <cn-id> <motor 1..12, 0 = all> <setpoint> [mode]\n");
+			return 1;
+		}
+		int32_t sp = strtol(argv[4], 0, 0);
+		for (int m = 0; m < PL_MOTORS; m++)
+			if (!b || m + 1 == (int)b) {
+				c->setpoint[m] = sp + (b ? 0 : m);   /* "all": distinct values per motor */
+				c->mode[m] = mode;
+			}
+		return 0;
+	}
+	if (!strcmp(sub, "motors")) {
+		if (pl.role == PL_ROLE_MN) {
+			struct mn_cn *c;
+			if (argc < 3 || shell_parse_u32(argv[2], &a) || !(c = mn_find(a))) {
+				printf("usage: pl motors <cn-id>\n");
+				return 1;
+			}
+			motors(c->pres);
+			return 0;
+		}
+		for (int m = 0; m < PL_MOTORS; m++)
+			printf("motor %d: setpoint=%d mode=%u position=%d\n", m + 1,
+			       (int)od.motor[m].setpoint, od.motor[m].mode, (int)od.motor[m].position);
+		return 0;
+	}
+	if (!strcmp(sub, "od")) {
+		uint32_t val;
+		int size;
+		if (argc < 4 || shell_parse_u32(argv[2], &a) || shell_parse_u32(argv[3], &b)) {
+			printf("usage: pl od <index> <sub>\n");
+			return 1;
+		}
+		uint32_t ab = od_read(a, b, &val, &size);
+		if (ab)
+			printf("abort 0x%08x\n", (unsigned)ab);
+		else
+			printf("0x%04x/%u = %u (0x%x)\n", a, b, (unsigned)val, (unsigned)val);
+		return 0;
+	}
+	printf("error: unknown 'pl %s'\n", sub);
+	return 1;
+}
+SHELL_COMMAND(pl, "POWERLINK: status|node <id>|mn <cycle-us> <cns..>|stop|nodes|stats|log|"
+	      "set|motors|sdo|od", cmd_pl);
+#endif

@@ -1,0 +1,262 @@
+/* Controlled Node: NMT state machine, PRes/IdentResponse/StatusResponse, NMT commands and
+ * the SDO server's async replies (sent only when the MN invites us in a SoA). */
+#include <generated/csr.h>
+#ifdef CSR_ETHMAC_BASE
+#include <string.h>
+
+#include "od.h"
+#include "pl.h"
+#include "pl_eth.h"
+
+static uint8_t tx[200];
+static uint8_t async_q[200];   /* one queued async frame (SDO reply) until invited */
+static int async_len;
+static uint64_t last_soc;
+static int32_t prev_position[PL_MOTORS];
+
+static void reset_comm(void)
+{
+	sdo_server_reset();
+	async_len = 0;
+	pl_set_state(ST_RESET_COMM);
+	pl_set_state(ST_NOT_ACTIVE);
+}
+
+static void reset_app(void)
+{
+	uint32_t basic = od.basic_eth_timeout_us;
+	pl_set_state(ST_RESET_APP);
+	od_init(pl.node_id);
+	od.basic_eth_timeout_us = basic;   /* keep a test's setting across resets */
+	memset(prev_position, 0, sizeof(prev_position));
+	reset_comm();
+}
+
+void cn_start(uint8_t node_id)
+{
+	memset(&pl, 0, sizeof(pl));
+	pl.role = PL_ROLE_CN;
+	pl.node_id = node_id;
+	pl.nmt = ST_OFF;
+	uint8_t mac[6] = {0x02, 0x52, 0x42, 0x59, 0x00, node_id};  /* locally administered */
+	pl_eth_init(mac);
+	pl_set_state(ST_INIT);
+	od_init(node_id);
+	reset_app();
+}
+
+static int rs_count(void) { return async_len ? 1 : 0; }
+
+/* Placeholder motor model until MyoControl is in the SoC: feedback follows the setpoint. */
+static void apply_setpoints(const uint8_t *p)
+{
+	for (int m = 0; m < PL_MOTORS; m++) {
+		struct od_motor *mo = &od.motor[m];
+		mo->setpoint = (int32_t)rd32(p + m * PREQ_MOTOR_BYTES);
+		mo->mode = p[m * PREQ_MOTOR_BYTES + 4];
+		switch (mo->mode) {
+		case 1:  mo->velocity = mo->setpoint; mo->position += mo->velocity; break;
+		case 2:  mo->displacement = mo->setpoint; break;
+		default: mo->position = mo->setpoint;
+			 mo->velocity = mo->position - prev_position[m]; break;
+		}
+		prev_position[m] = mo->position;
+		mo->status = 0x0001 | (mo->mode << 4);   /* bit 0: enabled */
+	}
+}
+
+static void send_pres(void)
+{
+	memset(tx, 0, 24 + PRES_PAYLOAD);
+	pl_eth_header(tx, PL_MAC_PRES, MT_PRES, PL_NODE_BCAST, pl.node_id);
+	tx[17] = pl.nmt;
+	tx[18] = pl.nmt == ST_OPERATIONAL ? FL_RD : 0;
+	tx[19] = rs_count() & 7;
+	wr16(tx + 22, PRES_PAYLOAD);
+	for (int m = 0; m < PL_MOTORS; m++) {
+		uint8_t *p = tx + 24 + m * PRES_MOTOR_BYTES;
+		wr32(p, od.motor[m].position);
+		wr16(p + 4, od.motor[m].velocity);
+		wr16(p + 6, od.motor[m].displacement);
+		wr16(p + 8, od.motor[m].current);
+		wr16(p + 10, od.motor[m].status);
+	}
+	pl_eth_send(tx, 24 + PRES_PAYLOAD);
+}
+
+static void send_ident(void)
+{
+	memset(tx, 0, 176);
+	pl_eth_header(tx, PL_MAC_ASND, MT_ASND, PL_NODE_MN, pl.node_id);
+	tx[17] = SV_IDENT;
+	tx[19] = rs_count() & 7;
+	tx[20] = pl.nmt;
+	tx[22] = PL_EPL_VERSION;
+	wr32(tx + 24, od.feature_flags);
+	wr16(tx + 28, 1500);                 /* MTU */
+	wr16(tx + 30, PREQ_PAYLOAD);         /* PollInSize */
+	wr16(tx + 32, PRES_PAYLOAD);         /* PollOutSize */
+	wr32(tx + 34, 1000000);              /* ResponseTime, ns: firmware PRes, not openMAC */
+	wr32(tx + 40, od.device_type);
+	wr32(tx + 44, od.vendor_id);
+	wr32(tx + 48, od.product_code);
+	wr32(tx + 52, od.revision);
+	wr32(tx + 56, od.serial);
+	/* IP 192.168.100.<id>/24 as DS 301 suggests for node ids; gateway .254 */
+	tx[84] = 192; tx[85] = 168; tx[86] = 100; tx[87] = pl.node_id;
+	tx[88] = 255; tx[89] = 255; tx[90] = 255; tx[91] = 0;
+	tx[92] = 192; tx[93] = 168; tx[94] = 100; tx[95] = 254;
+	memcpy(tx + 96, "roboy-cn-", 9);
+	tx[105] = '0' + pl.node_id / 100;
+	tx[106] = '0' + pl.node_id / 10 % 10;
+	tx[107] = '0' + pl.node_id % 10;
+	pl_eth_send(tx, 176);
+}
+
+static void send_status(void)
+{
+	memset(tx, 0, 72);
+	pl_eth_header(tx, PL_MAC_ASND, MT_ASND, PL_NODE_MN, pl.node_id);
+	tx[17] = SV_STATUS;
+	tx[19] = rs_count() & 7;
+	tx[20] = pl.nmt;
+	/* 24..31 static errors (none), 32.. error history: empty (zero entries terminate) */
+	pl_eth_send(tx, 72);
+}
+
+static void nmt_command(uint8_t cmd)
+{
+	uint8_t s = pl.nmt;
+	int ok = 1;
+	switch (cmd) {
+	case NMT_RTO:    if (s == ST_PREOP2) pl_set_state(ST_RTO); else ok = 0; break;
+	case NMT_START:  if (s == ST_RTO) pl_set_state(ST_OPERATIONAL); else ok = 0; break;
+	case NMT_STOP:
+		if (s == ST_PREOP2 || s == ST_RTO || s == ST_OPERATIONAL) pl_set_state(ST_STOPPED);
+		else ok = 0;
+		break;
+	case NMT_PREOP2:
+		if (s == ST_RTO || s == ST_OPERATIONAL || s == ST_STOPPED) pl_set_state(ST_PREOP2);
+		else ok = 0;
+		break;
+	case NMT_RESET_NODE:
+	case NMT_SW_RESET:   reset_app(); break;
+	case NMT_RESET_COMM:
+	case NMT_RESET_CONF: reset_comm(); break;
+	default: ok = 0;
+	}
+	if (!ok) {
+		pl.cnt.nmt_rejected++;
+		pl_log("nmt command 0x%02x rejected in %s", cmd, pl_state_name(s));
+	} else {
+		pl_log("nmt command 0x%02x", cmd);
+	}
+}
+
+static void on_soa(const uint8_t *f)
+{
+	uint8_t svid = f[20], target = f[21];
+	if (target != pl.node_id)
+		return;
+	switch (svid) {
+	case SV_IDENT:  send_ident(); break;
+	case SV_STATUS: send_status(); break;
+	case SV_UNSPEC:
+		if (async_len && pl.nmt != ST_STOPPED) {
+			pl_eth_send(async_q, async_len);
+			async_len = 0;
+		}
+		break;
+	case SV_NONE: break;
+	default: pl.cnt.bad_service++;
+	}
+}
+
+static void on_asnd(const uint8_t *f, int len)
+{
+	uint8_t dst = f[PL_O_DST], svid = f[17];
+	if (dst != pl.node_id && dst != PL_NODE_BCAST)
+		return;
+	if (svid == SV_NMTCMD) {
+		if (pl.nmt == ST_BASIC_ETH || pl.nmt == ST_NOT_ACTIVE)
+			return;   /* NMT commands only count once the node is in the POWERLINK cycle */
+		nmt_command(f[18]);
+	} else if (svid == SV_SDO && dst == pl.node_id) {
+		int n = sdo_server(f, len, tx);
+		if (n > 0) {
+			if (async_len)
+				pl.cnt.async_overrun++;
+			memcpy(async_q, tx, n);
+			async_len = n;
+		}
+	} else if (svid < SV_IDENT || svid > SV_SDO) {
+		pl.cnt.bad_service++;
+	}
+}
+
+void cn_frame(const uint8_t *f, int len)
+{
+	uint8_t mt = f[PL_O_MTYP];
+	uint8_t src = f[PL_O_SRC];
+	if (mt == MT_PRES || (mt == MT_ASND && src != PL_NODE_MN && f[PL_O_DST] != pl.node_id))
+		return;   /* other CNs' traffic */
+	if (pl.nmt == ST_NOT_ACTIVE || pl.nmt == ST_BASIC_ETH) {
+		if (mt == MT_SOA || mt == MT_SOC)
+			pl_set_state(ST_PREOP1);
+		else
+			return;
+	}
+	switch (mt) {
+	case MT_SOC:
+		last_soc = pl_now();
+		if (pl.nmt == ST_PREOP1)
+			pl_set_state(ST_PREOP2);
+		break;
+	case MT_PREQ:
+		if (f[PL_O_DST] != pl.node_id)
+			return;
+		if (pl.nmt == ST_PREOP2 || pl.nmt == ST_RTO || pl.nmt == ST_OPERATIONAL) {
+			/* setpoints only from a complete PReq the MN marks valid (RD), else keep the
+			 * last ones: the safe state for a truncated or not-ready frame */
+			if (pl.nmt == ST_OPERATIONAL && (f[18] & FL_RD)) {
+				if (rd16(f + 22) >= PREQ_PAYLOAD)
+					apply_setpoints(f + 24);
+				else
+					pl.cnt.truncated++;
+			}
+			send_pres();
+		}
+		break;
+	case MT_SOA:
+		on_soa(f);
+		break;
+	case MT_ASND:
+		on_asnd(f, len);
+		break;
+	}
+}
+
+void cn_tick(void)
+{
+	od.nmt_state = pl.nmt;
+	uint64_t now = pl_now();
+	if (pl.nmt == ST_NOT_ACTIVE &&
+	    now - pl.state_since > pl_us_to_cycles(od.basic_eth_timeout_us)) {
+		pl_set_state(ST_BASIC_ETH);
+		return;
+	}
+	if (pl.nmt == ST_PREOP2 || pl.nmt == ST_RTO || pl.nmt == ST_OPERATIONAL) {
+		/* loss of SoC: 0x1C14 if set, else 8 cycles (0x1006), else 1 s before configuration */
+		uint32_t tol_us = od.loss_of_soc_tolerance_ns ? od.loss_of_soc_tolerance_ns / 1000 :
+				  od.cycle_len_us ? 8 * od.cycle_len_us : 1000000;
+		uint64_t ref = last_soc > pl.state_since ? last_soc : pl.state_since;
+		if (now - ref > pl_us_to_cycles(tol_us)) {
+			pl.cnt.soc_lost++;
+			pl_log("loss of SoC (> %u us)", (unsigned)tol_us);
+			sdo_server_reset();
+			async_len = 0;
+			pl_set_state(ST_PREOP1);
+		}
+	}
+}
+#endif

@@ -1,0 +1,433 @@
+/* Managing Node: boots the configured CNs (IdentRequest -> StatusRequest until PreOp2 ->
+ * SDO write of 0x1006 -> EnableReadyToOperate -> StartNode), runs SoC / PReq-PRes per CN /
+ * SoA cycles paced by LiteX's timer0, detects lost CNs with threshold counters and re-boots
+ * them when they answer again. One async frame per cycle (SoA invite or the MN's own ASnd). */
+#include <generated/csr.h>
+#ifdef CSR_ETHMAC_BASE
+#include <string.h>
+
+#include "pl.h"
+#include "pl_eth.h"
+#include "pl_mn.h"
+
+struct mn mn;
+static uint8_t tx[200];
+static unsigned int rr;               /* round-robin start for the async slot */
+static struct mn_cn *awaiting;        /* CN whose PRes we wait for (inside a cycle) */
+
+enum { SDO_IDLE, SDO_INIT_SENT, SDO_INITRESP_SENT, SDO_READY, SDO_CMD_SENT };
+/* Generous: in the multi-process sim each node has its own simulated clock, and a CN starved
+ * of CPU answers late in MN time (a real network answers within one cycle). */
+#define SDO_WAIT_CYCLES 200
+
+struct mn_cn *mn_find(uint8_t id)
+{
+	for (int i = 0; i < mn.ncns; i++)
+		if (mn.cn[i].id == id)
+			return &mn.cn[i];
+	return 0;
+}
+
+static void set_step(struct mn_cn *c, int step)
+{
+	c->step = step;
+	c->step_cycle = mn.st.cycles;
+}
+
+static void cn_reset(struct mn_cn *c)
+{
+	c->in_iso = 0;
+	c->thr = 0;
+	c->nmt = 0;
+	c->sdo_state = SDO_IDLE;
+	c->sdo_sent = 0;
+	c->sdo_cmd = 0;
+	set_step(c, CN_IDENT);
+}
+
+int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns)
+{
+	memset(&pl, 0, sizeof(pl));
+	memset(&mn, 0, sizeof(mn));
+	pl.role = PL_ROLE_MN;
+	pl.node_id = PL_NODE_MN;
+	uint8_t mac[6] = {0x02, 0x52, 0x42, 0x59, 0x00, PL_NODE_MN};
+	pl_eth_init(mac);
+	mn.cycle_us = cycle_us;
+	mn.pres_timeout_us = cycle_us / 2 / (ncns ? ncns : 1);
+	mn.threshold = 24;                 /* three consecutive misses */
+	mn.ncns = ncns;
+	for (int i = 0; i < ncns; i++) {
+		mn.cn[i].id = cns[i];
+		cn_reset(&mn.cn[i]);
+	}
+	mn.st.period_min_us = 0xFFFFFFFF;
+	mn.st.boot_start = pl_now();
+	pl_set_state(ST_INIT);
+	pl_set_state(ST_NOT_ACTIVE);
+	pl_set_state(ST_PREOP1);
+	/* timer0 in periodic mode: its zero event starts each cycle */
+	timer0_en_write(0);
+	timer0_load_write(pl_us_to_cycles(cycle_us));
+	timer0_reload_write(pl_us_to_cycles(cycle_us));
+	timer0_ev_pending_write(1);
+	timer0_en_write(1);
+	return 0;
+}
+
+int mn_sdo_busy(const struct mn_cn *c) { return c->sdo_cmd != 0; }
+
+int mn_sdo_start(struct mn_cn *c, int write, uint16_t index, uint8_t sub, uint32_t value,
+		 int size)
+{
+	if (c->sdo_cmd)
+		return -1;
+	c->sdo_cmd = write ? SDO_WRITE_BY_INDEX : SDO_READ_BY_INDEX;
+	c->sdo_index = index;
+	c->sdo_sub = sub;
+	c->sdo_value = value;
+	c->sdo_size = size;
+	c->sdo_wait = 0;
+	return 0;
+}
+
+static void sdo_done(struct mn_cn *c, uint32_t result)
+{
+	c->sdo_result = result;
+	c->sdo_cmd = 0;
+	if (result == 0xFFFFFFFF) {
+		pl_log("sdo to CN %u timed out", c->id);
+		c->sdo_state = SDO_IDLE;
+	}
+}
+
+/* Builds the client's next SDO frame for the MN's async slot, or returns 0. */
+static int sdo_client_frame(struct mn_cn *c)
+{
+	uint8_t scon = CON_VALID, rcon = CON_VALID;
+	int n = 22;
+	memset(tx, 0, 60);
+	pl_eth_header(tx, PL_MAC_ASND, MT_ASND, c->id, PL_NODE_MN);
+	tx[17] = SV_SDO;
+	switch (c->sdo_state) {
+	case SDO_IDLE:
+		c->sdo_snr = (c->sdo_snr + 1) & 0x3F;
+		scon = CON_INIT;
+		rcon = CON_NONE;
+		c->sdo_state = SDO_INIT_SENT;
+		break;
+	case SDO_INIT_SENT:
+		c->sdo_snr = (c->sdo_snr + 1) & 0x3F;
+		rcon = CON_INIT;
+		c->sdo_state = SDO_INITRESP_SENT;
+		break;
+	case SDO_READY:
+		c->sdo_snr = (c->sdo_snr + 1) & 0x3F;
+		tx[SDO_O_TID] = ++c->sdo_tid;
+		tx[SDO_O_CMD] = c->sdo_cmd;
+		wr16(tx + SDO_O_DATA, c->sdo_index);
+		tx[SDO_O_DATA + 2] = c->sdo_sub;
+		n = SDO_O_DATA + 4;
+		if (c->sdo_cmd == SDO_WRITE_BY_INDEX) {
+			for (int i = 0; i < c->sdo_size; i++)
+				tx[n++] = c->sdo_value >> (8 * i);
+		}
+		wr16(tx + SDO_O_SEGSZ, n - SDO_O_DATA);
+		c->sdo_state = SDO_CMD_SENT;
+		break;
+	default:
+		return 0;
+	}
+	tx[SDO_O_RSEQ] = (c->sdo_peer_snr << 2) | rcon;
+	tx[SDO_O_SSEQ] = (c->sdo_snr << 2) | scon;
+	c->sdo_sent = 1;
+	return n;
+}
+
+static void sdo_client_rx(struct mn_cn *c, const uint8_t *f, int len)
+{
+	uint8_t rcon = f[SDO_O_RSEQ] & 3, scon = f[SDO_O_SSEQ] & 3;
+	c->sdo_peer_snr = f[SDO_O_SSEQ] >> 2;
+	c->sdo_sent = 0;
+	c->sdo_wait = 0;
+	if (c->sdo_state == SDO_INIT_SENT && rcon == CON_INIT && scon == CON_INIT)
+		return;                       /* InitAck: next async slot sends InitResp */
+	if (c->sdo_state == SDO_INITRESP_SENT && scon == CON_VALID) {
+		c->sdo_state = SDO_READY;
+		return;
+	}
+	if (c->sdo_state == SDO_CMD_SENT && scon == CON_VALID && len >= SDO_O_DATA &&
+	    (f[SDO_O_FLAGS] & SDO_FL_RESPONSE) && f[SDO_O_TID] == c->sdo_tid) {
+		c->sdo_state = SDO_READY;
+		if (f[SDO_O_FLAGS] & SDO_FL_ABORT) {
+			sdo_done(c, rd32(f + SDO_O_DATA));
+		} else {
+			uint16_t seg = rd16(f + SDO_O_SEGSZ);
+			uint32_t v = 0;
+			for (int i = 0; i < seg && i < 4 && SDO_O_DATA + i < len; i++)
+				v |= (uint32_t)f[SDO_O_DATA + i] << (8 * i);
+			c->sdo_value = v;
+			c->sdo_size = seg;
+			sdo_done(c, 0);
+		}
+		return;
+	}
+	/* anything else (connection refused, unexpected state): restart the connection */
+	pl.cnt.sdo_seq_errors++;
+	c->sdo_state = SDO_IDLE;
+}
+
+static void send_nmt(struct mn_cn *c, uint8_t cmd)
+{
+	memset(tx, 0, 60);
+	pl_eth_header(tx, PL_MAC_ASND, MT_ASND, c->id, PL_NODE_MN);
+	tx[17] = SV_NMTCMD;
+	tx[18] = cmd;
+	pl_eth_send(tx, 60);
+	pl_log("CN %u: nmt command 0x%02x", c->id, cmd);
+}
+
+/* What the MN does with the async slot for CN c: invite (svid) or its own frame (own=1). */
+static int async_for(struct mn_cn *c, uint8_t *svid, int *own)
+{
+	*own = 0;
+	switch (c->step) {
+	case CN_IDENT:  *svid = SV_IDENT; return 1;
+	case CN_STATUS: *svid = SV_STATUS; return 1;
+	case CN_ENABLE_RTO:
+		if (c->nmt == ST_PREOP2) { *own = NMT_RTO; return 1; }
+		return 0;
+	case CN_START:
+		if (c->nmt == ST_RTO) { *own = NMT_START; return 1; }
+		return 0;
+	}
+	if (c->sdo_cmd && c->in_iso) {
+		if (c->sdo_sent) {            /* reply pending: invite the CN to send it */
+			if (++c->sdo_wait > SDO_WAIT_CYCLES)
+				sdo_done(c, 0xFFFFFFFF);
+			else
+				*svid = SV_UNSPEC;
+			return c->sdo_cmd != 0;
+		}
+		*own = -1;                    /* next client frame */
+		return 1;
+	}
+	return 0;
+}
+
+static void send_soa(void)
+{
+	uint8_t svid = SV_NONE, target = 0;
+	int own = 0;
+	struct mn_cn *sel = 0;
+	for (int k = 0; k < mn.ncns && !sel; k++) {
+		struct mn_cn *c = &mn.cn[(rr + k) % mn.ncns];
+		if (c->step == CN_SDO && !c->sdo_cmd) {
+			/* boot step: configure the cycle length (0x1006) */
+			mn_sdo_start(c, 1, 0x1006, 0, mn.cycle_us, 4);
+		}
+		if (async_for(c, &svid, &own))
+			sel = c;
+	}
+	rr++;
+	if (sel && !own)
+		target = sel->id;
+	if (sel && own) {
+		svid = SV_UNSPEC;             /* the MN invites itself */
+		target = PL_NODE_MN;
+	}
+	memset(tx, 0, 60);
+	pl_eth_header(tx, PL_MAC_SOA, MT_SOA, PL_NODE_BCAST, PL_NODE_MN);
+	tx[17] = pl.nmt;
+	tx[20] = svid;
+	tx[21] = target;
+	tx[22] = PL_EPL_VERSION;
+	pl_eth_send(tx, 60);
+	if (sel && own > 0) {
+		send_nmt(sel, own);
+	} else if (sel && own < 0) {
+		int n = sdo_client_frame(sel);
+		if (n)
+			pl_eth_send(tx, n);
+	}
+}
+
+static void send_soc(void)
+{
+	uint64_t now = pl_now();
+	uint64_t us = pl_cycles_to_us(now);
+	memset(tx, 0, 60);
+	pl_eth_header(tx, PL_MAC_SOC, MT_SOC, PL_NODE_BCAST, PL_NODE_MN);
+	tx[18] = 0;
+	wr32(tx + 20, us / 1000000);                 /* NetTime: MN uptime */
+	wr32(tx + 24, (us % 1000000) * 1000);
+	wr32(tx + 28, (uint32_t)us);                 /* RelativeTime, us */
+	wr32(tx + 32, (uint32_t)(us >> 32));
+	pl_eth_send(tx, 60);
+	if (mn.st.last_soc) {
+		uint32_t p = pl_cycles_to_us(now - mn.st.last_soc);
+		if (p < mn.st.period_min_us) mn.st.period_min_us = p;
+		if (p > mn.st.period_max_us) mn.st.period_max_us = p;
+		mn.st.period_sum_us += p;
+		mn.st.periods++;
+	}
+	mn.st.last_soc = now;
+}
+
+static void send_preq(struct mn_cn *c)
+{
+	memset(tx, 0, 24 + PREQ_PAYLOAD);
+	pl_eth_header(tx, c->mac, MT_PREQ, c->id, PL_NODE_MN);
+	tx[18] = pl.nmt == ST_OPERATIONAL && c->step == CN_OPERATIONAL ? FL_RD : 0;
+	wr16(tx + 22, PREQ_PAYLOAD);
+	for (int m = 0; m < PL_MOTORS; m++) {
+		wr32(tx + 24 + m * PREQ_MOTOR_BYTES, c->setpoint[m]);
+		tx[24 + m * PREQ_MOTOR_BYTES + 4] = c->mode[m];
+	}
+	pl_eth_send(tx, 24 + PREQ_PAYLOAD);
+}
+
+static void lost(struct mn_cn *c, const char *why)
+{
+	c->losses++;
+	pl_log("CN %u lost (%s)", c->id, why);
+	cn_reset(c);
+}
+
+static void on_pres(struct mn_cn *c, const uint8_t *f)
+{
+	c->nmt = f[17];
+	int n = rd16(f + 22);
+	memcpy(c->pres, f + 24, n < PRES_PAYLOAD ? n : PRES_PAYLOAD);
+	if (c->thr)
+		c->thr--;
+	c->pres_ok++;
+	if (c->step == CN_OPERATIONAL && c->nmt != ST_OPERATIONAL)
+		lost(c, "left OPERATIONAL");  /* e.g. restarted within the threshold */
+	else if (c->step == CN_ENABLE_RTO && c->nmt == ST_RTO)
+		set_step(c, CN_START);
+	else if (c->step == CN_START && c->nmt == ST_OPERATIONAL) {
+		set_step(c, CN_OPERATIONAL);
+		c->boots++;
+		pl_log("CN %u OPERATIONAL", c->id);
+	}
+}
+
+static void run_cycle(void)
+{
+	uint64_t t0 = pl_now();
+	mn.st.cycles++;
+	if (pl.nmt != ST_PREOP1) {
+		send_soc();
+		for (int i = 0; i < mn.ncns; i++) {
+			struct mn_cn *c = &mn.cn[i];
+			if (!c->in_iso)
+				continue;
+			send_preq(c);
+			awaiting = c;
+			uint64_t sent = pl_now(), tmo = pl_us_to_cycles(mn.pres_timeout_us);
+			while (awaiting && pl_now() - sent < tmo) {
+				static uint8_t buf[1536];
+				int len = pl_eth_recv(buf, sizeof(buf));
+				if (len && (pl.cnt.rx_pl++, !pl_check_frame(buf, len)))
+					mn_frame(buf, len);
+			}
+			if (awaiting) {
+				awaiting = 0;
+				c->pres_miss++;
+				c->thr += 8;
+				if (c->thr >= mn.threshold)
+					lost(c, "PRes timeout");
+			} else {
+				uint32_t us = pl_cycles_to_us(pl_now() - sent);
+				if (us < c->lat_min_us || !c->lat_min_us) c->lat_min_us = us;
+				if (us > c->lat_max_us) c->lat_max_us = us;
+				c->lat_sum_us += us;
+			}
+		}
+	}
+	send_soa();
+	/* MN state follows its CNs: PreOp2 once every configured CN answered IdentRequest (or
+	 * after 20 cycles), Operational once every CN that is in the cycle is operational */
+	int identified = 0, oper = 0, iso = 0;
+	for (int i = 0; i < mn.ncns; i++) {
+		identified += mn.cn[i].step > CN_IDENT;
+		iso += mn.cn[i].in_iso;
+		oper += mn.cn[i].step == CN_OPERATIONAL;
+	}
+	if (pl.nmt == ST_PREOP1 && (identified == mn.ncns || mn.st.cycles > 20))
+		pl_set_state(ST_PREOP2);
+	if (pl.nmt == ST_PREOP2 && iso && oper == iso && oper == identified) {
+		pl_set_state(ST_RTO);
+		pl_set_state(ST_OPERATIONAL);
+		if (oper == mn.ncns && !mn.st.boot_done)
+			mn.st.boot_done = pl_now();
+	}
+	if (!mn.st.boot_done && oper == mn.ncns)
+		mn.st.boot_done = pl_now();
+	uint32_t busy = pl_cycles_to_us(pl_now() - t0);
+	if (busy > mn.st.busy_max_us)
+		mn.st.busy_max_us = busy;
+	if (timer0_ev_pending_read() & 1)
+		mn.st.overruns++;   /* the next cycle is already due: this one ran too long */
+}
+
+void mn_frame(const uint8_t *f, int len)
+{
+	uint8_t mt = f[PL_O_MTYP], src = f[PL_O_SRC];
+	struct mn_cn *c = mn_find(src);
+	if (mt == MT_PRES) {
+		if (c && c == awaiting) {
+			awaiting = 0;
+			on_pres(c, f);
+		} else {
+			mn.st.late_pres++;
+		}
+		return;
+	}
+	if (mt != MT_ASND || f[PL_O_DST] != PL_NODE_MN)
+		return;
+	if (!c) {
+		mn.st.unexpected++;
+		return;
+	}
+	switch (f[17]) {
+	case SV_IDENT:
+		if (len < 64) { pl.cnt.truncated++; return; }
+		memcpy(c->mac, f + 6, 6);
+		c->nmt = f[20];
+		if (c->step == CN_IDENT) {
+			pl_log("CN %u identified (%s)", c->id, pl_state_name(c->nmt));
+			set_step(c, CN_STATUS);
+		}
+		break;
+	case SV_STATUS:
+		c->nmt = f[20];
+		if (c->step == CN_STATUS && c->nmt == ST_PREOP2) {
+			c->in_iso = 1;
+			c->thr = 0;
+			set_step(c, CN_SDO);
+		}
+		break;
+	case SV_SDO:
+		sdo_client_rx(c, f, len);
+		if (c->step == CN_SDO && !c->sdo_cmd) {
+			if (c->sdo_result)
+				pl_log("CN %u: 0x1006 write aborted 0x%08x", c->id,
+				       (unsigned)c->sdo_result);
+			set_step(c, CN_ENABLE_RTO);
+		}
+		break;
+	default:
+		mn.st.unexpected++;
+	}
+}
+
+void mn_tick(void)
+{
+	if (!(timer0_ev_pending_read() & 1))
+		return;
+	timer0_ev_pending_write(1);
+	run_cycle();
+}
+#endif

@@ -1,0 +1,48 @@
+/* Managing Node: per-CN boot state and cycle statistics (shown by the `pl` commands). */
+#ifndef PL_MN_H
+#define PL_MN_H
+#include <stdint.h>
+#include "pl_defs.h"
+
+#define MN_MAX_CNS 8
+
+enum cn_step { CN_IDENT, CN_STATUS, CN_SDO, CN_ENABLE_RTO, CN_START, CN_OPERATIONAL };
+
+struct mn_cn {
+	uint8_t id, step, nmt, in_iso, mac[6];
+	uint16_t thr;                        /* loss threshold counter (+8 miss, -1 ok) */
+	uint32_t boots, losses, pres_ok, pres_miss, step_cycle;
+	uint32_t lat_min_us, lat_max_us;
+	uint64_t lat_sum_us;
+	int32_t setpoint[PL_MOTORS];
+	uint8_t mode[PL_MOTORS];
+	uint8_t pres[PRES_PAYLOAD];          /* last PRes payload */
+	/* SDO client */
+	uint8_t sdo_state, sdo_snr, sdo_peer_snr, sdo_tid, sdo_cmd, sdo_sub, sdo_sent;
+	uint16_t sdo_index;
+	uint32_t sdo_value, sdo_result, sdo_wait;
+	int sdo_size;
+};
+
+struct mn_stats {
+	uint32_t cycles, periods, overruns, late_pres, unexpected;
+	uint32_t period_min_us, period_max_us, busy_max_us;
+	uint64_t period_sum_us;
+	uint64_t last_soc, boot_start, boot_done;
+};
+
+struct mn {
+	uint32_t cycle_us, pres_timeout_us, threshold;
+	int ncns;
+	struct mn_cn cn[MN_MAX_CNS];
+	struct mn_stats st;
+};
+extern struct mn mn;
+
+struct mn_cn *mn_find(uint8_t id);
+/* Starts an SDO transfer to a CN (the client runs in the async slots); the result lands in
+ * cn->sdo_result (0 done, abort code, or 0xFFFFFFFF timeout) when sdo_state is back to idle. */
+int mn_sdo_start(struct mn_cn *c, int write, uint16_t index, uint8_t sub, uint32_t value,
+		 int size);
+int mn_sdo_busy(const struct mn_cn *c);
+#endif

@@ -1,0 +1,64 @@
+"""POWERLINK multi-node fixtures: one sim build with Ethernet, then an MN and two CNs as
+separate Vsim processes on a bridge inside a private network namespace (sim/powerlink/netns.py).
+
+Timing: the sim runs ~1.9 M cycles/s alone, ~0.5-1 M each with three models on two cores
+(~50-100x slower than real time), so the cycle is 5 ms of simulated time (CYCLE_US) and every
+wait below is a wall-clock bound.
+"""
+import os
+import re
+import time
+
+import pytest
+
+from soc.base import REPO
+
+BUILD = os.path.join(REPO, "build", "pl-sim")
+WORK = os.path.join(REPO, "build", "pl-test")
+CYCLE_US = 5000
+
+
+def wait_for(what, fn, timeout, detail=None):
+    """Polls fn() until it returns a true value; fails naming `what` after timeout seconds."""
+    deadline = time.time() + timeout
+    last = None
+    while time.time() < deadline:
+        last = fn()
+        if last:
+            return last
+        time.sleep(1.0)
+    pytest.fail(f"timeout ({timeout} s) waiting for {what}; last: {last!r} "
+                f"{detail() if detail else ''}")
+
+
+def kv(text):
+    """key=value pairs of a console output."""
+    return {k: v for k, v in re.findall(r"(\w+)=(\S+)", text)}
+
+
+def cn_line(mn, cn):
+    m = re.search(rf"^cn {cn}: (.*)$", mn.cmd("pl nodes"), re.M)
+    return kv(m.group(1)) if m else {}
+
+
+@pytest.fixture(scope="session")
+def pl_build():
+    if os.geteuid() != 0:
+        pytest.skip("POWERLINK tests need root (network namespace, TAP devices)")
+    import inspect
+    from targets import sim
+    # MyoControl is not wired to POWERLINK yet: build without its buses (smaller, faster)
+    extra = {"spi_buses": 0} if "spi_buses" in inspect.signature(sim.build).parameters else {}
+    sim.build(BUILD, ethernet=True, **extra)
+    return BUILD
+
+
+@pytest.fixture(scope="module")
+def plnet(pl_build):
+    """Namespace + 3 nodes (node0 = MN machine, node1/node2 = CN 1/2), capture running."""
+    from sim.powerlink.netns import PlNet
+    with PlNet(pl_build, WORK, 3) as net:
+        net.start_capture(os.path.join(WORK, "capture.pcap"))
+        for n in net.nodes:
+            n.start()
+        yield net

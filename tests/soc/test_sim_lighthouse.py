@@ -1,0 +1,38 @@
+"""Lighthouse decoders inside the Verilator SoC, lit by the virtual lighthouse pair (lhplayer
+sim module playing sim/lighthouse's pulse schedule): hits reach the firmware with the angles
+the scene dictates."""
+import re
+
+from soc.base import SYS_CLK_HZ
+
+HIT = re.compile(r"^(\d+) sensor\s+(\d+) ([AB]) axis (\d) (valid  |INVALID)\s+(\d+) ticks", re.M)
+
+
+def test_hits_match_the_virtual_scene(console, sim_build):
+    from targets.sim import write_lighthouse_scene
+    _, truth = write_lighthouse_scene(sim_build, 4)          # the same deterministic scene
+    expected = {}
+    for h in truth["hits"]:
+        expected.setdefault((h["sensor"], h["station"], h["axis"]), []).append(h["angle"])
+
+    table = console.command("lh table 30", timeout=120)
+    assert re.search(r"locked 1, hits [1-9]\d*, lost 0", table)
+    hits = HIT.findall(console.command("lh hits 12", timeout=60))
+    assert len(hits) >= 8
+    for ts, sensor, station, axis, valid, ticks in hits:
+        key = (int(sensor), 0 if station == "A" else 1, int(axis))
+        assert valid.strip() == "valid"
+        assert min(abs(int(ticks) - a) for a in expected[key]) <= 2, key
+    # A sensor's hits of one station and axis come one full two-station cycle (33.3 ms) apart.
+    by_key = {}
+    for ts, sensor, station, axis, *_ in hits:
+        by_key.setdefault((sensor, station, axis), []).append(int(ts))
+    gaps = [b - a for t in by_key.values() for a, b in zip(t, t[1:])]
+    for g in gaps:
+        assert abs(g - SYS_CLK_HZ / 30) < 2000
+    assert "glitch 0 long 0" in console.command("lh rejects")
+
+
+def test_lh_command_errors(console):
+    assert "is not 'any' or a sensor 0..3" in console.command("lh src 9")
+    assert "usage: lh" in console.command("lh frobnicate")
