@@ -57,16 +57,29 @@ class Console:
                     raise ConsoleError(f"firmware prompt not reached on {self.url} in {timeout} s")
 
     def command(self, line, timeout=10.0):
-        """Run one shell command; returns its output (text between the echo and the prompt)."""
+        """Run one shell command; returns its output (text between the echo and the prompt).
+
+        The reply is located by the firmware's echo of ``line``: prompts still queued from
+        earlier newlines (e.g. those sent while waiting for the boot prompt) are skipped."""
         self.port.reset_input_buffer()
         self.port.write(line.encode() + b"\r")
-        # libbase sends "\n\r" line ends: drop the CRs so callers see plain lines.
-        out = _ANSI.sub(b"", self.read_until_prompt(timeout)).replace(b"\r", b"")
-        out = out[:out.rindex(PROMPT)]
-        echo = line.encode() + b"\n"
-        if out.startswith(echo):
-            out = out[len(echo):]
-        return out.decode(errors="replace")
+        echo = line.encode() + b"\n"          # the shell echoes the line, then "\n\r"
+        buf = b""
+        deadline = time.time() + timeout
+        while True:
+            clean = _ANSI.sub(b"", buf)
+            at = clean.find(echo) if line else clean.rfind(PROMPT)
+            if at >= 0:
+                start = at + (len(echo) if line else 0)
+                end = clean.find(PROMPT, start)
+                if end >= 0:
+                    self.transcript += buf
+                    # libbase sends "\n\r" line ends: drop the CRs so callers see plain lines.
+                    return clean[start:end].replace(b"\r", b"").decode(
+                        errors="replace")
+            if time.time() > deadline:
+                raise ConsoleError(f"no reply to {line!r} within {timeout} s; got {buf[-300:]!r}")
+            buf += self.port.read(4096)
 
     def close(self):
         self.port.close()

@@ -1,8 +1,7 @@
 /* MyoControl driver and console commands: motor table, mode/gains/setpoint, step capture.
  *
- * Register addresses come from LiteX's csr.h; per-motor registers are arrays laid out one
- * copy after the other, with count, stride and field positions from the generated
- * roboy/myocontrol_regs.h (both from cores/myocontrol/regs.py, the one register map). */
+ * Register addresses come from LiteX's csr.h; per-motor registers through myo_regs.h (shared
+ * with the POWERLINK CN, pl_cn.c). */
 #include <generated/csr.h>
 
 #ifdef CSR_MYOCONTROL_BASE
@@ -10,23 +9,13 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include <roboy/myocontrol_regs.h>
-
+#include "myo_regs.h"
 #include "shell.h"
 #include "sys.h"
 
-#define NMOTORS MYOCONTROL_SETPOINT_COUNT
-#define NBUSES MYOCONTROL_BUS_RATE_COUNT
+#define NMOTORS MYO_NMOTORS
+#define NBUSES MYO_NBUSES
 #define BOARDS (NMOTORS / NBUSES)
-
-#define MADDR(REG, m) (CSR_MYOCONTROL_##REG##0_ADDR + (m) * MYOCONTROL_##REG##_STRIDE)
-#define MRD(REG, m) csr_read_simple(MADDR(REG, m))
-#define MWR(REG, m, v) csr_write_simple((v), MADDR(REG, m))
-#define FIELD(v, REG, F) \
-	(((v) >> MYOCONTROL_##REG##_##F##_OFFSET) & ((1u << MYOCONTROL_##REG##_##F##_SIZE) - 1))
-#define PUT(v, REG, F, x) \
-	(((v) & ~(((1u << MYOCONTROL_##REG##_##F##_SIZE) - 1) << MYOCONTROL_##REG##_##F##_OFFSET)) | \
-	 (((uint32_t)(x) & ((1u << MYOCONTROL_##REG##_##F##_SIZE) - 1)) << MYOCONTROL_##REG##_##F##_OFFSET))
 
 static const char *const mode_names[] = {"position", "velocity", "displacement", "pwm"};
 

@@ -15,11 +15,14 @@ struct od_entry {
 	const char *name;
 };
 
-/* Motor objects. MyoControl is not in the SoC yet: these are plain OD variables, and the CN's
- * placeholder "motor model" (pl_cn.c) derives the feedback from the setpoints. */
+/* Motor objects. In a build with MyoControl, motors 0..MYOCONTROL_SETPOINT_COUNT-1 are
+ * MyoControl's: the CN (pl_cn.c) writes each PReq's setpoint/mode to its registers and fills
+ * the PRes fields from its measurements. Motors beyond the hardware's count, and all motors in
+ * a build without MyoControl, are plain OD variables driven by the placeholder "motor model"
+ * (feedback derived from the setpoints). */
 struct od_motor {
 	int32_t setpoint;      /* 0x6000/m (PReq) */
-	uint8_t mode;          /* 0x6001/m (PReq): 0 position, 1 velocity, 2 displacement */
+	uint8_t mode;          /* 0x6001/m (PReq): 0 position, 1 velocity, 2 displacement, 3 pwm */
 	int32_t position;      /* 0x6100/m (PRes) */
 	int16_t velocity;      /* 0x6101/m */
 	int16_t displacement;  /* 0x6102/m */

@@ -4,9 +4,18 @@
 #ifdef CSR_ETHMAC_BASE
 #include <string.h>
 
+#include "myo_regs.h"
 #include "od.h"
 #include "pl.h"
 #include "pl_eth.h"
+
+/* Motor objects 0..PL_HW_MOTORS-1 are MyoControl's motors 0..PL_HW_MOTORS-1 when the build has
+ * MyoControl; the others (all of them without MyoControl) run the placeholder model below. */
+#ifdef CSR_MYOCONTROL_BASE
+#define PL_HW_MOTORS (MYO_NMOTORS < PL_MOTORS ? MYO_NMOTORS : PL_MOTORS)
+#else
+#define PL_HW_MOTORS 0
+#endif
 
 static uint8_t tx[200];
 static uint8_t async_q[200];   /* one queued async frame (SDO reply) until invited */
@@ -47,13 +56,52 @@ void cn_start(uint8_t node_id)
 
 static int rs_count(void) { return async_len ? 1 : 0; }
 
-/* Placeholder motor model until MyoControl is in the SoC: feedback follows the setpoint. */
+#ifdef CSR_MYOCONTROL_BASE
+/* PReq -> MyoControl motor m: setpoint<m>, then ctrl<m>.mode and .enable (deadband kept).
+ * Modes 0..3 are MyoControl's (position, velocity, displacement, pwm); any other mode value
+ * disables the motor (enable = 0, mode unchanged). */
+static void myo_apply(int m, const struct od_motor *mo)
+{
+	uint32_t ctrl = MRD(CTRL, m), c;
+	MWR(SETPOINT, m, (uint32_t)mo->setpoint);
+	if (mo->mode <= MYOCONTROL_CTRL_MODE_PWM)
+		c = PUT(PUT(ctrl, CTRL, MODE, mo->mode), CTRL, ENABLE, 1);
+	else
+		c = PUT(ctrl, CTRL, ENABLE, 0);
+	if (c != ctrl)
+		MWR(CTRL, m, c);
+}
+
+/* MyoControl motor m -> the PRes objects. status: bit 0 enabled, 1 board absent, 2 watchdog
+ * safe state, 3 output saturated, 4..5 mode (bits 0 and 4..5 as in the placeholder model). */
+static void myo_feedback(int m, struct od_motor *mo)
+{
+	uint32_t ctrl = MRD(CTRL, m), vc = MRD(VEL_CUR, m), dp = MRD(DISP_PWM, m);
+	uint32_t st = MRD(STATUS, m);
+	mo->position = (int32_t)MRD(POSITION, m);
+	mo->velocity = (int16_t)FIELD(vc, VEL_CUR, VELOCITY);
+	mo->current = (int16_t)FIELD(vc, VEL_CUR, CURRENT);
+	mo->displacement = (int16_t)FIELD(dp, DISP_PWM, DISPLACEMENT);
+	mo->status = FIELD(ctrl, CTRL, ENABLE) | FIELD(st, STATUS, ABSENT) << 1 |
+		     FIELD(st, STATUS, SAFE) << 2 | FIELD(st, STATUS, SATURATED) << 3 |
+		     FIELD(ctrl, CTRL, MODE) << 4;
+}
+#endif
+
+/* Setpoints of a PReq into the OD; motors in MyoControl get them written to its registers,
+ * the others run the placeholder model: feedback follows the setpoint. */
 static void apply_setpoints(const uint8_t *p)
 {
 	for (int m = 0; m < PL_MOTORS; m++) {
 		struct od_motor *mo = &od.motor[m];
 		mo->setpoint = (int32_t)rd32(p + m * PREQ_MOTOR_BYTES);
 		mo->mode = p[m * PREQ_MOTOR_BYTES + 4];
+#ifdef CSR_MYOCONTROL_BASE
+		if (m < PL_HW_MOTORS) {
+			myo_apply(m, mo);
+			continue;
+		}
+#endif
 		switch (mo->mode) {
 		case 1:  mo->velocity = mo->setpoint; mo->position += mo->velocity; break;
 		case 2:  mo->displacement = mo->setpoint; break;
@@ -73,6 +121,10 @@ static void send_pres(void)
 	tx[18] = pl.nmt == ST_OPERATIONAL ? FL_RD : 0;
 	tx[19] = rs_count() & 7;
 	wr16(tx + 22, PRES_PAYLOAD);
+#ifdef CSR_MYOCONTROL_BASE
+	for (int m = 0; m < PL_HW_MOTORS; m++)
+		myo_feedback(m, &od.motor[m]);   /* measured now: also what an SDO read sees */
+#endif
 	for (int m = 0; m < PL_MOTORS; m++) {
 		uint8_t *p = tx + 24 + m * PRES_MOTOR_BYTES;
 		wr32(p, od.motor[m].position);
