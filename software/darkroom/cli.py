@@ -158,11 +158,12 @@ def _cal_json(cal):
             "fcalgibpha": list(c.gibphase), "fcalgibmag": list(c.gibmag)}
 
 
-def cmd_track(args):
-    from .inputs import SensorMap, WordDecoder, read_drec
+def _load_drec(args):
+    """A .drec recording with its objects (``--objects`` or the header's) and stations
+    (``--stations`` or the header's): ``(hdr, t_us, words, stats, objects, stations)``."""
+    from .inputs import read_drec
     from .objects import assign_channels, load_objects, object_from_dict
     from .recfile import stations_from_config
-    from .tracker import Tracker
     hdr, t_us, words, stats = read_drec(args.drec)
     if args.objects:
         objs = load_objects(args.objects)
@@ -171,6 +172,13 @@ def cmd_track(args):
     else:
         raise DarkRoomError(f"{args.drec}: no objects in the header; pass --objects")
     stations = _stations_arg(args.stations) if args.stations else stations_from_config(hdr.get("stations", {}), args.drec)
+    return hdr, t_us, words, stats, objs, stations
+
+
+def cmd_track(args):
+    from .inputs import SensorMap, WordDecoder
+    from .tracker import Tracker
+    hdr, t_us, words, stats, objs, stations = _load_drec(args)
     dec = WordDecoder(SensorMap.from_objects(objs))
     tr = Tracker(objs, stations, model=args.model, estimator=args.estimator, refine=not args.no_refine)
     sinks = _outputs(args, tr.bus)
@@ -356,18 +364,10 @@ def cmd_calib_fit(args):
 def cmd_selfcal(args):
     from .bundle import samples_to_obs
     from .calibration import get_model
-    from .inputs import SensorMap, WordDecoder, read_drec
-    from .objects import assign_channels, load_objects, object_from_dict, save_objects
-    from .recfile import stations_from_config
+    from .inputs import SensorMap, WordDecoder
+    from .objects import save_objects
     from .selfcal import self_calibrate
-    hdr, t_us, words, _ = read_drec(args.drec)
-    if args.objects:
-        objs = load_objects(args.objects)
-    elif "objects" in hdr:
-        objs = assign_channels([object_from_dict(d, args.drec, i) for i, d in enumerate(hdr["objects"])])
-    else:
-        raise DarkRoomError(f"{args.drec}: no objects in the header; pass --objects")
-    stations = _stations_arg(args.stations) if args.stations else stations_from_config(hdr.get("stations", {}), args.drec)
+    hdr, t_us, words, _, objs, stations = _load_drec(args)
     samples = list(WordDecoder(SensorMap.from_objects(objs)).decode(t_us * 1e-6, words))
     out, series = [], {}
     for o in objs:
