@@ -101,6 +101,8 @@ def gateware_dir(out_dir):
 
 
 LH_SCHEDULE = "lighthouse.lhps"   # in the gateware folder, the sim's working directory
+# Default TAP of an Ethernet build (LiteX's defaults); multi-node runs pass their own.
+TAP, TAP_IP = "tap0", "192.168.1.100"
 
 
 def _sim_config(uart_port, max_cycles, tap=None, tap_ip=None, sensors=0):
@@ -173,8 +175,8 @@ def build(out_dir, uart_port=2345, max_cycles=0, log=print, opt_level="O3", verb
                           csr_csv=os.path.join(out_dir, "csr.csv"))
         add_firmware(builder)
         builder.build(sim_config=_sim_config(uart_port, max_cycles,
-                                             *(("tap0", "192.168.1.100") if ethernet
-                                               else (None, None)), sensors=sensors),
+                                             tap=TAP if ethernet else None, tap_ip=TAP_IP,
+                                             sensors=sensors),
                       run=False,
                       extra_mods=sorted(os.listdir(SIM_MODULES)), extra_mods_path=mods,
                       opt_level=opt_level, interactive=False)
@@ -203,15 +205,16 @@ def build(out_dir, uart_port=2345, max_cycles=0, log=print, opt_level="O3", verb
     return soc
 
 
-def write_config(out_dir, uart_port=2345, max_cycles=0, tap="tap0", tap_ip="192.168.1.100"):
+def write_config(out_dir, uart_port=2345, max_cycles=0, tap=TAP, tap_ip=TAP_IP):
     """Rewrite sim_config.js (port, cycle limit, TAP) of an existing build without rebuilding."""
     feat = _features(out_dir)
-    eth = (tap, tap_ip) if feat.get("ethernet") else (None, None)
+    cfg = _sim_config(uart_port, max_cycles, tap=tap if feat.get("ethernet") else None,
+                      tap_ip=tap_ip, sensors=feat.get("sensors", 0))
     with open(os.path.join(gateware_dir(out_dir), "sim_config.js"), "w") as f:
-        f.write(_sim_config(uart_port, max_cycles, *eth, sensors=feat.get("sensors", 0)).get_json())
+        f.write(cfg.get_json())
 
 
-def run(out_dir, uart_port=2345, max_cycles=0, tap="tap0", tap_ip="192.168.1.100", **popen):
+def run(out_dir, uart_port=2345, max_cycles=0, tap=TAP, tap_ip=TAP_IP, **popen):
     """Start obj_dir/Vsim of a previous build; returns the Popen (caller owns it).
 
     A build with Ethernet opens TAP ``tap`` with address ``tap_ip``: call this only inside a
