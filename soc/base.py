@@ -27,6 +27,9 @@ SRAM_SIZE = 0x8000               # firmware data, bss and stack
 # CSR space: 32 banks (one per core) of CSR_PAGE_WORDS 32-bit words.  LiteX's default page is
 # 512 words; MyoControl with 6 buses x 9 boards needs 617.
 CSR_PAGE_WORDS = 1024
+# LiteEth RX slots (2 KiB each): POWERLINK sends bursts of small frames (SoC, PReq, PRes of the
+# other CNs, SoA) faster than a polling firmware drains two slots.
+ETH_RX_SLOTS = 4
 
 
 class RoboySoC(SoCCore):

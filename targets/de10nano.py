@@ -21,7 +21,7 @@ from liteeth.phy.rmii import LiteEthPHYRMII
 
 import soc  # noqa: F401  (PATH setup)
 from soc.quiet import build_log
-from soc.base import SYS_CLK_HZ, RoboySoC, add_firmware, finish_build
+from soc.base import ETH_RX_SLOTS, SYS_CLK_HZ, RoboySoC, add_firmware, finish_build
 from targets.de10nano_platform import Platform
 
 __all__ = ["DE10NanoRoboySoC", "build"]
@@ -65,7 +65,7 @@ class DE10NanoRoboySoC(RoboySoC):
             # clock from sys, so PHY and MAC share one clock.
             pads = platform.request("rmii_eth")
             self.ethphy = LiteEthPHYRMII(clock_pads=pads, pads=pads, refclk_cd="sys")
-            self.add_ethernet(phy=self.ethphy)
+            self.add_ethernet(phy=self.ethphy, nrxslots=ETH_RX_SLOTS)
 
 
 def _make_portable(gw):

@@ -29,7 +29,7 @@ from liteeth.phy.model import LiteEthPHYModel
 
 import soc  # noqa: F401  (PATH setup)
 from soc.quiet import build_log
-from soc.base import REPO, SYS_CLK_HZ, RoboySoC, add_firmware, finish_build
+from soc.base import ETH_RX_SLOTS, REPO, SYS_CLK_HZ, RoboySoC, add_firmware, finish_build
 
 __all__ = ["SimRoboySoC", "build", "run", "gateware_dir"]
 
@@ -93,7 +93,7 @@ class SimRoboySoC(RoboySoC):
             self.add_lighthouse(sensors, platform.request("lighthouse").sensors)
         if ethernet:
             self.ethphy = LiteEthPHYModel(platform.request("eth"))
-            self.add_ethernet(phy=self.ethphy)
+            self.add_ethernet(phy=self.ethphy, nrxslots=ETH_RX_SLOTS)
 
 
 def gateware_dir(out_dir):

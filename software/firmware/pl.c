@@ -91,6 +91,12 @@ int pl_check_frame(const uint8_t *f, int len)
 		pl.cnt.truncated++;
 		return -1;
 	}
+	if (pl.drop_sdo && mt == MT_ASND && f[17] == SV_SDO) {
+		/* a lost frame on demand: shows the SDO layer recovering from real loss */
+		pl.drop_sdo--;
+		pl.cnt.injected_drops++;
+		return -1;
+	}
 	/* PReq/PRes carry a payload size: it must fit the frame and the 1490-byte limit */
 	if ((mt == MT_PREQ || mt == MT_PRES) &&
 	    (24 + rd16(f + 22) > len || rd16(f + 22) > PL_MAX_PAYLOAD)) {

@@ -16,8 +16,11 @@ struct pl_counters {
 	uint32_t nmt_rejected;   /* NMT command not allowed in the current state / unknown */
 	uint32_t sdo_aborts;     /* SDO requests answered with an abort */
 	uint32_t sdo_seq_errors; /* SDO frames outside a valid connection */
+	uint32_t sdo_resent;     /* SDO frames sent again (client: unanswered; server: asked again) */
+	uint32_t sdo_duplicates; /* SDO answers received twice (after a resend), ignored */
 	uint32_t soc_lost;       /* CN: loss of SoC -> PreOp1 */
 	uint32_t async_overrun;  /* CN: async response replaced before it was sent */
+	uint32_t injected_drops; /* frames dropped on purpose by `pl drop` (loss tests) */
 };
 
 struct pl_node {
@@ -26,6 +29,7 @@ struct pl_node {
 	uint8_t nmt;             /* own NMT state, wire code */
 	uint64_t state_since;    /* sys cycles */
 	struct pl_counters cnt;
+	uint32_t drop_sdo;       /* fault injection: drop this many received SDO frames */
 };
 extern struct pl_node pl;
 

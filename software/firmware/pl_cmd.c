@@ -23,9 +23,10 @@ static void counters(void)
 	printf("oversized=%u truncated=%u bad_mtyp=%u bad_service=%u nmt_rejected=%u\n",
 	       (unsigned)c->oversized, (unsigned)c->truncated, (unsigned)c->bad_mtyp,
 	       (unsigned)c->bad_service, (unsigned)c->nmt_rejected);
-	printf("sdo_aborts=%u sdo_seq_errors=%u soc_lost=%u async_overrun=%u\n",
-	       (unsigned)c->sdo_aborts, (unsigned)c->sdo_seq_errors, (unsigned)c->soc_lost,
-	       (unsigned)c->async_overrun);
+	printf("sdo_aborts=%u sdo_seq_errors=%u sdo_resent=%u sdo_duplicates=%u soc_lost=%u "
+	       "async_overrun=%u injected_drops=%u\n", (unsigned)c->sdo_aborts,
+	       (unsigned)c->sdo_seq_errors, (unsigned)c->sdo_resent, (unsigned)c->sdo_duplicates,
+	       (unsigned)c->soc_lost, (unsigned)c->async_overrun, (unsigned)c->injected_drops);
 }
 
 static int status(void)
@@ -174,6 +175,14 @@ static int cmd_pl(int argc, char **argv)
 		return need_mn() || stats();
 	if (!strcmp(sub, "sdo"))
 		return cmd_sdo(argc, argv);
+	if (!strcmp(sub, "drop")) {
+		if (argc != 4 || strcmp(argv[2], "sdo") || shell_parse_u32(argv[3], &a)) {
+			printf("usage: pl drop sdo <n>   (drop the next n received SDO frames)\n");
+			return 1;
+		}
+		pl.drop_sdo = a;
+		return 0;
+	}
 	if (!strcmp(sub, "set")) {
 		/* pl set <node> <motor|0=all> <setpoint> [mode] */
 		unsigned int mode = 0;
@@ -226,5 +235,5 @@ static int cmd_pl(int argc, char **argv)
 	return 1;
 }
 SHELL_COMMAND(pl, "POWERLINK: status|node <id>|mn <cycle-us> <cns..>|stop|nodes|stats|log|"
-	      "set|motors|sdo|od", cmd_pl);
+	      "set|motors|sdo|drop|od", cmd_pl);
 #endif

@@ -19,6 +19,9 @@ enum { SDO_IDLE, SDO_INIT_SENT, SDO_INITRESP_SENT, SDO_READY, SDO_CMD_SENT };
 /* Generous: in the multi-process sim each node has its own simulated clock, and a CN starved
  * of CPU answers late in MN time (a real network answers within one cycle). */
 #define SDO_WAIT_CYCLES 200
+/* No answer after this many invitations: the request or the answer was lost (a full RX slot,
+ * a burst); resend the same frame (same sequence number, so the server answers it again). */
+#define SDO_RETRY_CYCLES 16
 
 struct mn_cn *mn_find(uint8_t id)
 {
@@ -141,12 +144,19 @@ static int sdo_client_frame(struct mn_cn *c)
 	tx[SDO_O_RSEQ] = (c->sdo_peer_snr << 2) | rcon;
 	tx[SDO_O_SSEQ] = (c->sdo_snr << 2) | scon;
 	c->sdo_sent = 1;
+	memcpy(c->sdo_last, tx, n);
+	c->sdo_last_len = n;
 	return n;
 }
 
 static void sdo_client_rx(struct mn_cn *c, const uint8_t *f, int len)
 {
 	uint8_t rcon = f[SDO_O_RSEQ] & 3, scon = f[SDO_O_SSEQ] & 3;
+	if ((c->sdo_state == SDO_READY || c->sdo_state == SDO_CMD_SENT) && scon == CON_VALID &&
+	    (f[SDO_O_SSEQ] >> 2) == c->sdo_peer_snr) {
+		pl.cnt.sdo_duplicates++;      /* second answer to a resent request: already handled */
+		return;
+	}
 	c->sdo_peer_snr = f[SDO_O_SSEQ] >> 2;
 	c->sdo_sent = 0;
 	c->sdo_wait = 0;
@@ -203,11 +213,16 @@ static int async_for(struct mn_cn *c, uint8_t *svid, int *own)
 	}
 	if (c->sdo_cmd && c->in_iso) {
 		if (c->sdo_sent) {            /* reply pending: invite the CN to send it */
-			if (++c->sdo_wait > SDO_WAIT_CYCLES)
+			if (++c->sdo_wait > SDO_WAIT_CYCLES) {
 				sdo_done(c, 0xFFFFFFFF);
-			else
-				*svid = SV_UNSPEC;
-			return c->sdo_cmd != 0;
+				return 0;
+			}
+			if (c->sdo_wait % SDO_RETRY_CYCLES == 0) {
+				*own = -2;            /* resend the unanswered frame */
+				return 1;
+			}
+			*svid = SV_UNSPEC;
+			return 1;
 		}
 		*own = -1;                    /* next client frame */
 		return 1;
@@ -245,6 +260,11 @@ static void send_soa(void)
 	pl_eth_send(tx, 60);
 	if (sel && own > 0) {
 		send_nmt(sel, own);
+	} else if (sel && own == -2) {
+		sel->sdo_resent++;
+		pl.cnt.sdo_resent++;
+		memcpy(tx, sel->sdo_last, sel->sdo_last_len);
+		pl_eth_send(tx, sel->sdo_last_len);
 	} else if (sel && own < 0) {
 		int n = sdo_client_frame(sel);
 		if (n)

@@ -20,8 +20,10 @@ struct mn_cn {
 	/* SDO client */
 	uint8_t sdo_state, sdo_snr, sdo_peer_snr, sdo_tid, sdo_cmd, sdo_sub, sdo_sent;
 	uint16_t sdo_index;
-	uint32_t sdo_value, sdo_result, sdo_wait;
+	uint32_t sdo_value, sdo_result, sdo_wait, sdo_resent;
 	int sdo_size;
+	uint8_t sdo_last[40];                /* last client frame, resent when its answer is lost */
+	uint8_t sdo_last_len;
 };
 
 struct mn_stats {

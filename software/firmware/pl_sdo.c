@@ -12,12 +12,17 @@
 enum { SRV_CLOSED, SRV_INIT_ACKED, SRV_VALID };
 static int srv_state;
 static uint8_t my_snr, peer_snr, peer_node;
+/* The last answer: a request that arrives again with the same sequence number means this
+ * answer was lost on the way, so it is sent again instead of executing the request twice. */
+static uint8_t last[64];
+static int last_len;
 
 void sdo_server_reset(void)
 {
 	srv_state = SRV_CLOSED;
 	my_snr = 0;
 	peer_snr = 0;
+	last_len = 0;
 }
 
 static int reply_header(const uint8_t *f, uint8_t *out, uint8_t rcon, uint8_t scon)
@@ -79,7 +84,7 @@ static int command(const uint8_t *f, int len, uint8_t *out)
 	return n;
 }
 
-int sdo_server(const uint8_t *f, int len, uint8_t *out)
+static int serve(const uint8_t *f, int len, uint8_t *out)
 {
 	if (len < 22) {
 		pl.cnt.truncated++;
@@ -112,6 +117,11 @@ int sdo_server(const uint8_t *f, int len, uint8_t *out)
 		return reply_header(f, out, CON_NONE, CON_NONE);
 	}
 	int fresh = snr != peer_snr;
+	if (!fresh && last_len && srv_state == SRV_VALID) {
+		pl.cnt.sdo_resent++;
+		memcpy(out, last, last_len);
+		return last_len;
+	}
 	peer_snr = snr;
 	if (srv_state == SRV_INIT_ACKED) {    /* InitResp: connection valid */
 		srv_state = SRV_VALID;
@@ -121,5 +131,15 @@ int sdo_server(const uint8_t *f, int len, uint8_t *out)
 	if (fresh && len >= SDO_O_DATA && f[SDO_O_CMD])
 		return command(f, len, out);
 	return 0;                             /* ack only */
+}
+
+int sdo_server(const uint8_t *f, int len, uint8_t *out)
+{
+	int n = serve(f, len, out);
+	if (n > 0 && n <= (int)sizeof(last) && out != last) {
+		memcpy(last, out, n);
+		last_len = n;
+	}
+	return n;
 }
 #endif

@@ -79,6 +79,26 @@ def test_sdo_read_write_abort(plnet):
     assert state_of(cn1) == "OPERATIONAL"
 
 
+
+def test_sdo_survives_lost_frames(plnet):
+    """A lost request and a lost answer (dropped on purpose) are resent after SDO_RETRY_CYCLES
+    and the transfer completes; a request asked again is answered, not executed twice."""
+    mn, cn1, cn2 = plnet.nodes
+    c0, m0 = kv(cn1.cmd("pl status")), kv(mn.cmd("pl status"))
+    assert cn1.cmd("pl drop sdo 1") == ""          # the MN's request never reaches the CN
+    assert "value=983441 (0xf0191)" in mn.cmd("pl sdo read 1 0x1000 0", 90)
+    c1, m1 = kv(cn1.cmd("pl status")), kv(mn.cmd("pl status"))
+    assert int(c1["injected_drops"]) == int(c0["injected_drops"]) + 1
+    assert int(m1["sdo_resent"]) > int(m0["sdo_resent"])
+    assert mn.cmd("pl drop sdo 1") == ""           # the CN's answer never reaches the MN
+    assert "sdo: ok" in mn.cmd("pl sdo write 1 0x1C14 0 40000000", 90)
+    c2, m2 = kv(cn1.cmd("pl status")), kv(mn.cmd("pl status"))
+    assert int(m2["injected_drops"]) == int(m1["injected_drops"]) + 1
+    assert int(c2["sdo_resent"]) > int(c1["sdo_resent"])   # the server repeated its answer
+    assert "= 40000000 " in cn1.cmd("pl od 0x1C14 0")
+    assert int(c2["sdo_aborts"]) == int(c1["sdo_aborts"])
+    assert "usage: pl drop sdo" in mn.cmd("pl drop sdo x")
+
 def _frame(dst_mac, mtyp, dst, src, body, pad=True):
     f = dst_mac + INJECT_MAC + b"\x88\xab" + bytes([mtyp, dst, src]) + body
     return f + b"\0" * (60 - len(f)) if pad and len(f) < 60 else f
@@ -108,7 +128,7 @@ def test_bad_frames_rejected_and_counted(plnet):
         _frame(bytes.fromhex("01111e000002"), 0x04, 255, 1, b"\xfd\0\0\0\0" +
                struct.pack("<H", 1400)),
     ]
-    # spaced out: the MAC has two RX slots, a burst would be dropped in gateware (counted as
+    # spaced out: the MAC has ETH_RX_SLOTS RX slots, a burst can be dropped in gateware (as
     # hw_dropped, but then we could not tell which frame got which verdict)
     with plnet.raw_socket() as s:
         for f in frames:
