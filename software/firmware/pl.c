@@ -22,6 +22,17 @@ uint64_t pl_now(void) { return sys_cycles(); }
 uint64_t pl_us_to_cycles(uint32_t us) { return (uint64_t)us * (CONFIG_CLOCK_FREQUENCY / 1000000); }
 uint32_t pl_cycles_to_us(uint64_t c) { return c / (CONFIG_CLOCK_FREQUENCY / 1000000); }
 
+uint32_t pl_wire_ns(int len)
+{
+	return ((len < 60 ? 60 : len) + 4 + 8 + 12) * 80;   /* FCS, preamble+SFD, IFG; 80 ns/byte */
+}
+
+uint32_t pl_min_cycle_ns(int ncns)
+{
+	uint32_t per_cn = pl_wire_ns(24 + PREQ_PAYLOAD) + PL_CN_RESPONSE_NS + pl_wire_ns(24 + PRES_PAYLOAD);
+	return pl_wire_ns(60) + ncns * per_cn + pl_wire_ns(60) + pl_wire_ns(PL_ASYNC_MTU);
+}
+
 const char *pl_state_name(uint8_t st)
 {
 	switch (st) {

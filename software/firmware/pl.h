@@ -38,6 +38,11 @@ void pl_set_state(uint8_t st);      /* logs the transition */
 void pl_log(const char *fmt, ...);  /* event log ring, shown by `pl log` */
 void pl_log_dump(void);
 uint64_t pl_now(void);              /* sys cycles */
+/* Wire time of a frame of len bytes (without FCS; padded to 60) at 100 Mbit/s, preamble, FCS
+ * and inter-frame gap included; and the shortest cycle that fits ncns CNs (SoC, PReq +
+ * response + PRes per CN, SoA, one async frame of PL_ASYNC_MTU). */
+uint32_t pl_wire_ns(int len);
+uint32_t pl_min_cycle_ns(int ncns);
 uint64_t pl_us_to_cycles(uint32_t us);
 uint32_t pl_cycles_to_us(uint64_t c);
 /* Checks the length a message type needs; returns 0 if the frame is acceptable. */

@@ -149,8 +149,8 @@ static int cmd_pl(int argc, char **argv)
 	if (!strcmp(sub, "mn")) {
 		uint8_t cns[MN_MAX_CNS];
 		int n = 0;
-		if (argc < 4 || shell_parse_u32(argv[2], &a) || a < 1000) {
-			printf("usage: pl mn <cycle-us >= 1000> <cn-id> [cn-id ...]\n");
+		if (argc < 4 || shell_parse_u32(argv[2], &a)) {
+			printf("usage: pl mn <cycle-us> <cn-id> [cn-id ...]\n");
 			return 1;
 		}
 		for (int i = 3; i < argc; i++) {
@@ -160,6 +160,17 @@ static int cmd_pl(int argc, char **argv)
 			}
 			cns[n++] = b;
 		}
+		uint32_t need = (pl_min_cycle_ns(n) + 999) / 1000;
+		if (a < need) {
+			printf("error: cycle %u us (0x1006) too short for %d CNs: needs >= %u us "
+			       "(SoC %u ns + %d x (PReq %u + response %u + PRes %u ns) + SoA %u ns + "
+			       "async %u ns)\n", a, n, (unsigned)need, (unsigned)pl_wire_ns(60), n,
+			       (unsigned)pl_wire_ns(24 + PREQ_PAYLOAD), (unsigned)PL_CN_RESPONSE_NS,
+			       (unsigned)pl_wire_ns(24 + PRES_PAYLOAD), (unsigned)pl_wire_ns(60),
+			       (unsigned)pl_wire_ns(PL_ASYNC_MTU));
+			return 1;
+		}
+		od.cycle_len_us = a;              /* the MN's own 0x1006; written to each CN at boot */
 		mn_start(a, cns, n);
 		return status();
 	}

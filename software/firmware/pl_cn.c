@@ -148,7 +148,7 @@ static void send_ident(void)
 	wr16(tx + 28, 1500);                 /* MTU */
 	wr16(tx + 30, PREQ_PAYLOAD);         /* PollInSize */
 	wr16(tx + 32, PRES_PAYLOAD);         /* PollOutSize */
-	wr32(tx + 34, 1000000);              /* ResponseTime, ns: firmware PRes, not openMAC */
+	wr32(tx + 34, PL_CN_RESPONSE_NS);    /* ResponseTime: firmware PRes, not openMAC */
 	wr32(tx + 40, od.device_type);
 	wr32(tx + 44, od.vendor_id);
 	wr32(tx + 48, od.product_code);

@@ -74,6 +74,10 @@ enum { SDO_WRITE_BY_INDEX = 1, SDO_READ_BY_INDEX = 2 };
 #define PREQ_PAYLOAD (PL_MOTORS * PREQ_MOTOR_BYTES)
 #define PRES_PAYLOAD (PL_MOTORS * PRES_MOTOR_BYTES)
 
+/* cycle budget (pl_min_cycle_ns): what the MN reserves per cycle */
+#define PL_CN_RESPONSE_NS 1000000  /* PReq -> PRes of a firmware CN (IdentResponse ResponseTime) */
+#define PL_ASYNC_MTU 1514          /* largest frame a node may send in the async slot */
+
 static inline uint16_t rd16(const uint8_t *p) { return p[0] | (p[1] << 8); }
 static inline uint32_t rd32(const uint8_t *p)
 {

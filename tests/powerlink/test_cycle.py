@@ -26,6 +26,11 @@ def test_boot_to_operational(plnet):
     assert "NOT_ACTIVE" in cn1.cmd("pl node 1 30000")
     wait_for("CN 1 BASIC_ETHERNET", lambda: state_of(cn1) == "BASIC_ETHERNET", 60)
     assert "NOT_ACTIVE" in cn2.cmd("pl node 2")
+    # 0x1006 check: SoC 6.72 + 2 x (PReq 8.64 + firmware response 1000 + PRes 15.36) + SoA
+    # 6.72 + async MTU 123.04 us = 2184.48 us, so 2184 is refused and nothing starts
+    out = mn.cmd("pl mn 2184 1 2")
+    assert "error: cycle 2184 us (0x1006) too short for 2 CNs: needs >= 2185 us" in out, out
+    assert "role: none" in mn.cmd("pl status")
     out = mn.cmd(f"pl mn {CYCLE_US} 1 2")
     assert "role: MN" in out
     for cn in (1, 2):
