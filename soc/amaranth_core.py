@@ -13,7 +13,7 @@ import re
 
 from amaranth.back import verilog
 from amaranth.lib import wiring
-from migen import ClockSignal, Instance, ResetSignal, Signal
+from migen import ClockSignal, Instance, Mux, ResetSignal, Signal
 from litex.gen import LiteXModule
 from litex.soc.interconnect.csr import AutoCSR, CSRField, CSRStatus, CSRStorage
 
@@ -47,9 +47,17 @@ class AmaranthCore(LiteXModule, AutoCSR):
     out_dir : str, where the Verilog goes (build output)
     ios : dict, Verilog port name (e.g. ``"spi__sck"``) -> migen Signal / pad to connect
     regmap : the component's RegisterMap (default: ``component.regmap``)
+    module : Verilog module name (default ``name``)
+    overrides : dict, rw register name -> (select, value) migen signals: while ``select`` is
+        high the core sees ``value`` instead of the CSR's storage (gateware that sets a register
+        without the CPU, e.g. POWERLINK setpoints); the CSR itself keeps what the CPU wrote
+
+    ``self.ro_values[reg]`` is the signal each read-only register is read from (the core's output),
+    for other gateware that needs the same values without the CPU.
     """
 
-    def __init__(self, platform, component, name, out_dir, ios=None, regmap=None):
+    def __init__(self, platform, component, name, out_dir, ios=None, regmap=None, module=None,
+                 overrides=None):
         if not re.match(r"^[a-z][a-z0-9_]*$", name):
             raise ValueError(f"instance name {name!r} must be lower_snake_case")
         regmap = regmap if regmap is not None else getattr(component, "regmap", None)
@@ -60,13 +68,15 @@ class AmaranthCore(LiteXModule, AutoCSR):
         if unknown:
             raise ValueError(f"{name}: no such ports {unknown}; the component has {sorted(ports)}")
 
+        module = module or name
+        overrides = dict(overrides or {})
         os.makedirs(out_dir, exist_ok=True)
-        text = verilog.convert(component, name=name, emit_src=False)
-        self.verilog_file = os.path.join(out_dir, f"{name}.v")
+        text = verilog.convert(component, name=module, emit_src=False)
+        self.verilog_file = os.path.join(out_dir, f"{module}.v")
         with open(self.verilog_file, "w") as f:
             f.write(text)
         platform.add_source(self.verilog_file)
-        header = text[text.index(f"module {name}("):]
+        header = text[text.index(f"module {module}("):]
         header = header[:header.index(");")]
         has = set(re.findall(r"\b(\w+)\b", header))
 
@@ -77,6 +87,7 @@ class AmaranthCore(LiteXModule, AutoCSR):
             params["i_rst"] = ResetSignal("sys")
 
         csr_ports = set()
+        self.ro_values = {}
         if regmap is not None:
             for reg in regmap:
                 kind = CSRStorage if reg.access == "rw" else CSRStatus
@@ -88,7 +99,13 @@ class AmaranthCore(LiteXModule, AutoCSR):
                     csr = kind(fields=_csr_fields(reg), **args)
                 setattr(self, reg.name, csr)
                 if reg.access == "rw":
-                    params[f"i_csr__{reg.name}"] = csr.storage
+                    if reg.name in overrides:
+                        sel, value = overrides.pop(reg.name)
+                        seen = Signal(reg.width, name=f"{name}_{reg.name}_in")
+                        self.comb += seen.eq(Mux(sel, value, csr.storage))
+                        params[f"i_csr__{reg.name}"] = seen
+                    else:
+                        params[f"i_csr__{reg.name}"] = csr.storage
                     csr_ports.add(f"csr__{reg.name}")
                     if reg.strobe:
                         params[f"i_csr__{reg.name}_stb"] = csr.re
@@ -96,6 +113,7 @@ class AmaranthCore(LiteXModule, AutoCSR):
                 elif reg.plain:
                     params[f"o_csr__{reg.name}"] = csr.status
                     csr_ports.add(f"csr__{reg.name}")
+                    self.ro_values[reg.name] = csr.status
                 else:
                     # A CSRStatus with fields drives its status from the field signals itself:
                     # the core's output goes to the fields, never to status directly.
@@ -104,6 +122,9 @@ class AmaranthCore(LiteXModule, AutoCSR):
                         self.comb += getattr(csr.fields, f.name).eq(out[lsb:lsb + f.width])
                     params[f"o_csr__{reg.name}"] = out
                     csr_ports.add(f"csr__{reg.name}")
+                    self.ro_values[reg.name] = out
+        if overrides:
+            raise ValueError(f"{name}: overrides {sorted(overrides)} are not rw registers")
         missing = sorted(p for p in ports if p.startswith("csr__") and p not in csr_ports)
         if missing:
             raise ValueError(f"{name}: csr ports {missing} are not in the component's regmap")
@@ -116,4 +137,4 @@ class AmaranthCore(LiteXModule, AutoCSR):
             sig = ios[port] if port in ios else Signal(width, name=f"{name}_{port}")
             self.ports[port] = sig
             params[f"{direction}_{port}"] = sig
-        self.specials += Instance(name, **params)
+        self.specials += Instance(module, **params)

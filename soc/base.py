@@ -8,6 +8,8 @@ on both targets; LiteX's builder still compiles the BIOS libraries it links agai
 """
 import os
 
+from liteeth.phy.rmii import LiteEthPHYRMII
+from migen import ClockDomain, ClockSignal
 from litex.soc.integration.common import get_mem_data
 from litex.soc.integration.soc_core import SoCCore
 
@@ -33,10 +35,13 @@ ETH_RX_SLOTS = 4
 
 
 class RoboySoC(SoCCore):
-    """SoCCore + firmware + cores.  ``out_dir`` is the build folder (Verilog of the cores)."""
+    """SoCCore + firmware + cores.  ``out_dir`` is the build folder (Verilog of the cores).
+    ``module_prefix`` goes before the Verilog module names of the Amaranth cores, so SoCs built
+    separately can be instantiated side by side in one model (targets/plnet.py)."""
 
-    def __init__(self, platform, out_dir, ident, **kwargs):
+    def __init__(self, platform, out_dir, ident, module_prefix="", **kwargs):
         self.out_dir = out_dir
+        self.module_prefix = module_prefix
         SoCCore.__init__(self, platform, SYS_CLK_HZ, ident=ident, cpu_type="vexriscv",
                          integrated_rom_size=ROM_SIZE, integrated_sram_size=SRAM_SIZE,
                          csr_paging=4 * CSR_PAGE_WORDS, csr_address_width=15, **kwargs)
@@ -49,10 +54,23 @@ class RoboySoC(SoCCore):
             raise ValueError(f"{name}: {regmap.csr_words} CSR words exceed one CSR page "
                              f"({CSR_PAGE_WORDS} words): use fewer buses/boards/sensors")
         core = AmaranthCore(self.platform, component, name, os.path.join(self.out_dir, "amaranth"),
-                            ios, regmap)
+                            ios, regmap, module=self.module_prefix + name)
         setattr(self, name, core)
         self.amaranth_cores[name] = (component, core)
         return core
+
+    def add_rmii_ethernet(self, pads, clock_pads=None):
+        """LiteEth MAC on an RMII PHY whose 50 MHz reference is sys_clk (driven out on
+        ``clock_pads.ref_clk`` if given), so PHY, MAC and the cores share one clock.
+
+        Why a separate ``eth`` domain: with ``refclk_cd="sys"`` LiteEth's PHY renames its TX/RX
+        parts' ``sys`` into ``eth_tx``/``eth_rx``, which also rewrites the shared sys clock
+        signal its CRG drives those domains from: the result is ``eth_tx_clk = eth_tx_clk``, a
+        MAC without a clock."""
+        self.cd_eth = ClockDomain(reset_less=True)
+        self.comb += self.cd_eth.clk.eq(ClockSignal("sys"))
+        self.ethphy = LiteEthPHYRMII(clock_pads=clock_pads, pads=pads, refclk_cd="eth")
+        self.add_ethernet(phy=self.ethphy, nrxslots=ETH_RX_SLOTS)
 
     def add_myocontrol(self, buses, boards_per_bus, bus_ios):
         """MyoControl with ``bus_ios(b)`` -> ``{"sck": sig, "mosi": sig, "miso": sig,

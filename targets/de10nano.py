@@ -17,11 +17,10 @@ from litex.gen import LiteXModule
 from litex.soc.cores.clock import CycloneVPLL
 from litex.soc.cores.led import LedChaser
 from litex.soc.integration.builder import Builder
-from liteeth.phy.rmii import LiteEthPHYRMII
 
 import soc  # noqa: F401  (PATH setup)
 from soc.quiet import build_log
-from soc.base import ETH_RX_SLOTS, SYS_CLK_HZ, RoboySoC, add_firmware, finish_build
+from soc.base import SYS_CLK_HZ, RoboySoC, add_firmware, finish_build
 from targets.de10nano_platform import Platform
 
 __all__ = ["DE10NanoRoboySoC", "build"]
@@ -64,8 +63,7 @@ class DE10NanoRoboySoC(RoboySoC):
             # External RMII PHY (e.g. DP83848) on GPIO_1: the FPGA drives its 50 MHz reference
             # clock from sys, so PHY and MAC share one clock.
             pads = platform.request("rmii_eth")
-            self.ethphy = LiteEthPHYRMII(clock_pads=pads, pads=pads, refclk_cd="sys")
-            self.add_ethernet(phy=self.ethphy, nrxslots=ETH_RX_SLOTS)
+            self.add_rmii_ethernet(pads, clock_pads=pads)
 
 
 def _make_portable(gw):

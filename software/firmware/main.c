@@ -2,6 +2,7 @@
  * polled between keystrokes so the cycle keeps running while the console is used. */
 #include <stdio.h>
 
+#include <generated/csr.h>
 #include <irq.h>
 #include <libbase/uart.h>
 
@@ -17,6 +18,14 @@ int main(void)
 	uart_init();
 	printf("\nroboy-soc firmware " FW_VERSION "\n");
 	printf("type 'help' for commands\n");
+#ifdef CSR_PLSTRAP_BASE
+	/* a CN of the multi-node model (targets/plnet.py) has no one at its console: its node id
+	 * comes from strap pins, as on a board with an id switch */
+	if (plstrap_node_read()) {
+		cn_start(plstrap_node_read());
+		printf("POWERLINK CN %u (strap)\n", (unsigned)plstrap_node_read());
+	}
+#endif
 	fputs(SHELL_PROMPT, stdout);
 	for (;;) {
 		shell_poll();

@@ -34,6 +34,11 @@ def test_de10nano_project_files(de10nano_build):
     top = open(os.path.join(gw, "terasic_de10nano.v")).read()
     assert "timestamp timestamp(" in top and "VexRiscv VexRiscv(" in top
     assert "myocontrol myocontrol(" in top and "lighthouse lighthouse(" in top
+    # The MAC's clocks come from sys through the eth domain, never from themselves (LiteEth's
+    # refclk_cd="sys" produced `assign eth_tx_clk = eth_tx_clk;`, a MAC without a clock).
+    assert not re.search(r"^assign (\w+) = \1;", top, re.M)
+    assert re.search(r"^assign eth_tx_clk = eth_clk;", top, re.M)
+    assert re.search(r"^assign eth_clk = \w*sys_clk\w*;", top, re.M)
     assert re.search(r"-to lighthouse_sensors\[7\] Pin_AD17", qsf)    # GPIO_0[19]
     assert re.search(r"-to esp_spi_cs_n Pin_AB23", qsf)              # GPIO_0[23]
     csr = json.load(open(os.path.join(de10nano_build, "csr.json")))

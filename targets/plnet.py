@@ -1,0 +1,208 @@
+"""Cycle-accurate POWERLINK network: the MN SoC, N CN SoCs and a hub in ONE Verilator model.
+
+Why one model: separate Vsim processes joined by TAP devices each run their own simulated
+clock, so cycle time, jitter and PReq->PRes latency between them mean nothing.  Here every
+node is clocked by the same sys_clk, so those figures are exact in 20 ns clock cycles.
+
+Layout (all RMII at 50 MHz, as on the DE10-Nano's GPIO header)::
+
+    MN SoC (VexRiscv, LiteEth on LiteEthPHYRMII)      console: uart_tcp on ``port``
+      |                                               CN k console: uart_tcp on ``port + k``
+    Hub (cores/powerlink/hub.py, class-2 repeater latency)
+      |-- CN 1 .. CN N: Instance of the CN SoC (built once, Verilog module ``roboy_cn``, node
+      |                 id from strap pins, the same firmware image)
+      `-- tap port (never transmits) -> ``pcaptap`` sim module -> capture.pcap (ns timestamps)
+
+The CN SoC is a separate LiteX build (its own CSR map and firmware); its Amaranth cores carry
+a ``cn_`` module prefix so they cannot clash with the MN's.
+"""
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+
+from litex.build.generic_platform import Pins, Subsignal
+from litex.build.io import CRG
+from litex.build.sim import SimPlatform
+from litex.build.sim.config import SimConfig
+from litex.gen import LiteXModule
+from litex.soc.integration.builder import Builder
+from litex.soc.interconnect.csr import CSRStatus
+from migen import Instance, Record, Signal
+
+import soc  # noqa: F401  (PATH setup)
+from cores.powerlink.hub import Hub
+from soc.base import SYS_CLK_HZ, RoboySoC, add_firmware
+from soc.quiet import build_log
+from targets.sim import SIM_MODULES, _source_hash
+
+__all__ = ["build", "run", "MAX_CNS", "HUB_DELAY"]
+
+MAX_CNS = 8            # the firmware MN's table (MN_MAX_CNS)
+HUB_DELAY = 23         # clocks = 460 ns, a class-2 repeater
+CN_MODULE = "roboy_cn"
+
+
+def _serial(n):
+    return ("serial", n,
+            Subsignal("source_valid", Pins(1)), Subsignal("source_ready", Pins(1)),
+            Subsignal("source_data", Pins(8)),
+            Subsignal("sink_valid", Pins(1)), Subsignal("sink_ready", Pins(1)),
+            Subsignal("sink_data", Pins(8)))
+
+
+_RMII = [Subsignal("tx_en", Pins(1)), Subsignal("tx_data", Pins(2)),
+         Subsignal("crs_dv", Pins(1)), Subsignal("rx_data", Pins(2))]
+
+
+class _Platform(SimPlatform):
+    # One clock for everything (RMII's 50 MHz is sys_clk): LiteEth's timing constraints have
+    # no meaning for Verilator, and the sim toolchain does not implement them.
+    def add_period_constraint(self, *args, **kwargs):
+        pass
+
+    def add_false_path_constraint(self, *args, **kwargs):
+        pass
+
+
+class CNSoC(RoboySoC):
+    """One CN: VexRiscv + LiteEth on RMII pads + node-id strap pins (CSR ``plstrap_node``)."""
+
+    def __init__(self, out_dir):
+        io = [("sys_clk", 0, Pins(1)), ("sys_rst", 0, Pins(1)), _serial(0),
+              ("rmii", 0, *_RMII), ("strap", 0, Pins(8))]
+        platform = _Platform("SIM", io, name=CN_MODULE)
+        self.crg = CRG(platform.request("sys_clk"))
+        RoboySoC.__init__(self, platform, out_dir, ident="Roboy POWERLINK CN (plnet)",
+                          uart_name="sim", module_prefix="cn_")
+        self.plstrap = LiteXModule()
+        self.plstrap.node = CSRStatus(8, description="POWERLINK node id from the strap pins "
+                                                     "(0: no automatic start)")
+        self.comb += self.plstrap.node.status.eq(platform.request("strap"))
+        self.add_rmii_ethernet(platform.request("rmii"))
+
+
+class NetSoC(RoboySoC):
+    """The Verilator top: the MN SoC with the hub and ``n_cns`` CN instances inside."""
+
+    def __init__(self, out_dir, n_cns, cn_sources):
+        io = [("sys_clk", 0, Pins(1)), ("sys_rst", 0, Pins(1))]
+        io += [_serial(k) for k in range(n_cns + 1)]
+        io += [("pltap", 0, Subsignal("crs_dv", Pins(1)), Subsignal("rxd", Pins(2)))]
+        platform = _Platform("SIM", io)
+        self.crg = CRG(platform.request("sys_clk"))
+        RoboySoC.__init__(self, platform, out_dir, ident="Roboy POWERLINK MN (plnet)",
+                          uart_name="sim")
+        ports = n_cns + 2                     # MN, CNs, tap
+        links = [Record([("tx_en", 1), ("tx_data", 2), ("crs_dv", 1), ("rx_data", 2)])
+                 for _ in range(ports)]
+        hub_ios = {}
+        for i, r in enumerate(links):
+            hub_ios.update({f"port{i}__tx_en": r.tx_en, f"port{i}__txd": r.tx_data,
+                            f"port{i}__crs_dv": r.crs_dv, f"port{i}__rxd": r.rx_data})
+        self.add_amaranth_core("plhub", Hub(ports, delay=HUB_DELAY), ios=hub_ios)
+        self.add_rmii_ethernet(links[0])
+        for k in range(1, n_cns + 1):
+            ser = platform.request("serial", k)
+            lk = links[k]
+            self.specials += Instance(
+                CN_MODULE, name=f"cn{k}",
+                i_sys_clk=self.crg.cd_sys.clk, i_sim_trace=0, i_strap=k,
+                i_rmii_crs_dv=lk.crs_dv, i_rmii_rx_data=lk.rx_data,
+                o_rmii_tx_en=lk.tx_en, o_rmii_tx_data=lk.tx_data,
+                o_serial_source_valid=ser.source_valid, i_serial_source_ready=ser.source_ready,
+                o_serial_source_data=ser.source_data,
+                i_serial_sink_valid=ser.sink_valid, o_serial_sink_ready=ser.sink_ready,
+                i_serial_sink_data=ser.sink_data)
+        tap = platform.request("pltap")
+        self.comb += [links[-1].tx_en.eq(0), tap.crs_dv.eq(links[-1].crs_dv),
+                      tap.rxd.eq(links[-1].rx_data)]
+        for src in cn_sources:
+            platform.add_source(src)
+
+
+def _sim_config(n_cns, port, max_cycles, pcap):
+    cfg = SimConfig()
+    cfg.add_clocker("sys_clk", freq_hz=SYS_CLK_HZ)
+    for k in range(n_cns + 1):
+        cfg.add_module("uart_tcp", ("serial", k), args={"port": str(port + k)})
+    cfg.add_module("simctl", [], args={"max_cycles": str(max_cycles)})
+    cfg.add_module("pcaptap", "pltap", args={"file": pcap, "clk_hz": str(SYS_CLK_HZ)})
+    return cfg
+
+
+def _build_cn(out_dir, log, verbose):
+    """Builds the CN SoC (Verilog + firmware); returns its Verilog sources and .init files."""
+    cn_dir = os.path.join(out_dir, "cn")
+    with build_log(os.path.join(cn_dir, "build.log"), verbose):
+        cn = CNSoC(cn_dir)
+        builder = Builder(cn, output_dir=cn_dir, compile_gateware=False,
+                          csr_json=os.path.join(cn_dir, "csr.json"))
+        add_firmware(builder)
+        builder.build(build_name=CN_MODULE, run=False)
+    gw = os.path.join(cn_dir, "gateware")
+    sources = [os.path.join(gw, f"{CN_MODULE}.v")]
+    sources += [path for path, *_ in cn.platform.sources
+                if os.path.basename(path) != "VexRiscv.v"]      # the MN adds the same CPU
+    inits = [os.path.join(gw, n) for n in os.listdir(gw) if n.endswith(".init")]
+    return sources, inits
+
+
+def build(out_dir, n_cns=5, port=2400, max_cycles=0, log=print, verbose=False):
+    """Generate the CN and MN SoCs, compile their firmware and the one Verilator model."""
+    if not isinstance(n_cns, int) or not 1 <= n_cns <= MAX_CNS:
+        raise ValueError(f"plnet n_cns must be an integer in 1..{MAX_CNS}, not {n_cns!r}")
+    t0 = time.time()
+    out_dir = os.path.abspath(out_dir)
+    os.makedirs(out_dir, exist_ok=True)
+    log(f"[plnet] CN SoC: elaborating and compiling its firmware ({out_dir}/cn)")
+    cn_sources, cn_inits = _build_cn(out_dir, log, verbose)
+    log(f"[plnet] MN SoC with a hub and {n_cns} CN instances ({out_dir})")
+    mods = os.path.join(out_dir, "sim_modules")
+    shutil.rmtree(mods, ignore_errors=True)
+    shutil.copytree(SIM_MODULES, mods)
+    with build_log(os.path.join(out_dir, "build.log"), verbose):
+        net = NetSoC(out_dir, n_cns, cn_sources)
+        builder = Builder(net, output_dir=out_dir, compile_gateware=False,
+                          csr_json=os.path.join(out_dir, "csr.json"))
+        add_firmware(builder)
+        builder.build(sim_config=_sim_config(n_cns, port, max_cycles, "capture.pcap"),
+                      run=False, extra_mods=sorted(os.listdir(SIM_MODULES)),
+                      extra_mods_path=mods, opt_level="O3", interactive=False)
+    gw = os.path.join(out_dir, "gateware")
+    for path in cn_inits:              # $readmemh paths are relative to Vsim's directory
+        shutil.copy(path, gw)
+    with open(os.path.join(out_dir, "roboy_build.json"), "w") as f:
+        json.dump({"target": "plnet", "n_cns": n_cns}, f)
+    stamp = os.path.join(gw, "obj_dir", ".roboy-src-hash")
+    digest = _source_hash(gw)
+    if os.path.exists(os.path.join(gw, "obj_dir", "Vsim")) and os.path.exists(stamp) \
+            and open(stamp).read() == digest:
+        log("[plnet] Verilator model up to date, reusing obj_dir/Vsim")
+    else:
+        log(f"[plnet] compiling the Verilator model ({n_cns + 1} SoCs; a few minutes)")
+        r = subprocess.run(["bash", "build_sim.sh"], cwd=gw, capture_output=True, text=True)
+        if r.returncode != 0:
+            sys.stderr.write(r.stdout[-4000:] + r.stderr[-4000:])
+            raise RuntimeError(f"Verilator build failed (see {gw}/build_sim.sh)")
+        with open(stamp, "w") as f:
+            f.write(digest)
+    log(f"[plnet] build done in {time.time() - t0:.1f} s")
+    return net
+
+
+def run(out_dir, port=2400, max_cycles=0, pcap="capture.pcap", **popen):
+    """Start the model of a previous build (no network device is used: everything is inside
+    the model; consoles on 127.0.0.1:port (MN) and port+k (CN k)). Returns the Popen."""
+    out_dir = os.path.abspath(out_dir)
+    gw = os.path.join(out_dir, "gateware")
+    vsim = os.path.join(gw, "obj_dir", "Vsim")
+    if not os.path.exists(vsim):
+        raise FileNotFoundError(f"no plnet model at {vsim}: build it first")
+    with open(os.path.join(out_dir, "roboy_build.json")) as f:
+        n_cns = json.load(f)["n_cns"]
+    with open(os.path.join(gw, "sim_config.js"), "w") as f:
+        f.write(_sim_config(n_cns, port, max_cycles, pcap).get_json())
+    return subprocess.Popen([vsim], cwd=gw, **popen)
