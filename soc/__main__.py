@@ -94,6 +94,15 @@ def _sim_build(out, args):
         sys.exit(f"error: {e}")
 
 
+def _wait(p):
+    """Waits for the sim process; Ctrl-C stops it."""
+    try:
+        sys.exit(p.wait())
+    except KeyboardInterrupt:
+        p.terminate()
+        p.wait()
+
+
 def cmd_sim(args):
     from targets import sim
     out = args.out or _default_out("sim")
@@ -104,11 +113,7 @@ def cmd_sim(args):
                  f"run `python -m soc sim` once without --prebuilt")
     print(f"[sim] starting; console: litex_term socket://127.0.0.1:{args.port}  (Ctrl-C stops)")
     p = sim.run(out, uart_port=args.port, max_cycles=args.max_cycles)
-    try:
-        sys.exit(p.wait())
-    except KeyboardInterrupt:
-        p.terminate()
-        p.wait()
+    _wait(p)
 
 
 def cmd_demo(args):
@@ -127,6 +132,28 @@ def cmd_demo(args):
             print(f"roboy> {cmd}")
             print(con.command(cmd, timeout=120), end="")
     print("[demo] done")
+
+
+def cmd_plnet(args):
+    from targets import plnet
+    out = args.out or _default_out("plnet")
+    feat = os.path.join(out, "roboy_build.json")
+    if args.prebuilt:
+        if not os.path.exists(os.path.join(out, "gateware", "obj_dir", "Vsim")):
+            sys.exit(f"error: --prebuilt: no plnet model in {out}/gateware/obj_dir; "
+                     f"run `python -m soc plnet` once without --prebuilt")
+    else:
+        try:
+            plnet.build(out, n_cns=args.cns, port=args.port)
+        except ValueError as e:
+            sys.exit(f"error: {e}")
+    import json
+    n = json.load(open(feat))["n_cns"]
+    print(f"[plnet] starting {n} CNs + MN; consoles: MN litex_term socket://127.0.0.1:"
+          f"{args.port}, CN k on port {args.port}+k; frames: {out}/gateware/capture.pcap")
+    print(f"[plnet] e.g. on the MN: pl mn 1000 -r 1000 {' '.join(map(str, range(1, n + 1)))}")
+    p = plnet.run(out, port=args.port, max_cycles=args.max_cycles)
+    _wait(p)
 
 
 def cmd_estimate(args):
@@ -193,6 +220,17 @@ def main(argv=None):
     d.add_argument("--prebuilt", action="store_true", help="reuse the existing build")
     _myo_args(d, sim_only=True)
     d.set_defaults(fn=cmd_demo)
+
+    n = sub.add_parser("plnet", help="build (or reuse) and run the cycle-accurate POWERLINK "
+                       "network: MN + N CN SoCs and a hub in one Verilator model")
+    n.add_argument("--out", help="build folder (default build/plnet)")
+    n.add_argument("--cns", type=_range(1, 8, "--cns"), default=5, help="number of CNs (1..8)")
+    n.add_argument("--port", type=_port, default=2400,
+                   help="MN console TCP port on 127.0.0.1 (CN k: port + k)")
+    n.add_argument("--prebuilt", action="store_true", help="run the existing build as it is")
+    n.add_argument("--max-cycles", type=_range(0, 2**63, "--max-cycles"), default=0,
+                   help="stop after this many sys-clock cycles (0 = run until Ctrl-C)")
+    n.set_defaults(fn=cmd_plnet)
 
     e = sub.add_parser("estimate", help="Yosys resource estimate of an existing de10nano build")
     e.add_argument("--out", help="build folder (default build/de10nano)")

@@ -50,10 +50,12 @@ class AmaranthCore(LiteXModule, AutoCSR):
     module : Verilog module name (default ``name``)
     overrides : dict, rw register name -> (select, value) migen signals: while ``select`` is
         high the core sees ``value`` instead of the CSR's storage (gateware that sets a register
-        without the CPU, e.g. POWERLINK setpoints); the CSR itself keeps what the CPU wrote
+        without the CPU, e.g. POWERLINK setpoints); the CSR itself keeps what the CPU wrote.
+        ``value`` may be a function of the CSR's storage (to keep some fields from the CPU).
 
-    ``self.ro_values[reg]`` is the signal each read-only register is read from (the core's output),
-    for other gateware that needs the same values without the CPU.
+    ``self.ro_values[reg]`` is the signal each read-only register is read from (the core's
+    output) and ``self.rw_values[reg]`` what the core sees of each rw register (storage or
+    override), for other gateware that needs the same values without the CPU.
     """
 
     def __init__(self, platform, component, name, out_dir, ios=None, regmap=None, module=None,
@@ -87,7 +89,7 @@ class AmaranthCore(LiteXModule, AutoCSR):
             params["i_rst"] = ResetSignal("sys")
 
         csr_ports = set()
-        self.ro_values = {}
+        self.ro_values, self.rw_values = {}, {}
         if regmap is not None:
             for reg in regmap:
                 kind = CSRStorage if reg.access == "rw" else CSRStatus
@@ -101,11 +103,13 @@ class AmaranthCore(LiteXModule, AutoCSR):
                 if reg.access == "rw":
                     if reg.name in overrides:
                         sel, value = overrides.pop(reg.name)
+                        value = value(csr.storage) if callable(value) else value
                         seen = Signal(reg.width, name=f"{name}_{reg.name}_in")
                         self.comb += seen.eq(Mux(sel, value, csr.storage))
                         params[f"i_csr__{reg.name}"] = seen
                     else:
-                        params[f"i_csr__{reg.name}"] = csr.storage
+                        params[f"i_csr__{reg.name}"] = seen = csr.storage
+                    self.rw_values[reg.name] = seen
                     csr_ports.add(f"csr__{reg.name}")
                     if reg.strobe:
                         params[f"i_csr__{reg.name}_stb"] = csr.re

@@ -48,13 +48,13 @@ class RoboySoC(SoCCore):
         self.amaranth_cores = {}
         self.add_amaranth_core("timestamp", Timestamp(SYS_CLK_HZ))
 
-    def add_amaranth_core(self, name, component, ios=None, regmap=None):
+    def add_amaranth_core(self, name, component, ios=None, regmap=None, overrides=None):
         regmap = regmap if regmap is not None else getattr(component, "regmap", None)
         if regmap is not None and regmap.csr_words > CSR_PAGE_WORDS:
             raise ValueError(f"{name}: {regmap.csr_words} CSR words exceed one CSR page "
                              f"({CSR_PAGE_WORDS} words): use fewer buses/boards/sensors")
         core = AmaranthCore(self.platform, component, name, os.path.join(self.out_dir, "amaranth"),
-                            ios, regmap, module=self.module_prefix + name)
+                            ios, regmap, module=self.module_prefix + name, overrides=overrides)
         setattr(self, name, core)
         self.amaranth_cores[name] = (component, core)
         return core
@@ -72,15 +72,16 @@ class RoboySoC(SoCCore):
         self.ethphy = LiteEthPHYRMII(clock_pads=clock_pads, pads=pads, refclk_cd="eth")
         self.add_ethernet(phy=self.ethphy, nrxslots=ETH_RX_SLOTS)
 
-    def add_myocontrol(self, buses, boards_per_bus, bus_ios):
+    def add_myocontrol(self, buses, boards_per_bus, bus_ios, overrides=None):
         """MyoControl with ``bus_ios(b)`` -> ``{"sck": sig, "mosi": sig, "miso": sig,
-        "ss_n": sig}`` for each bus (board pads or the sim's virtual boards)."""
+        "ss_n": sig}`` for each bus (board pads or the sim's virtual boards); ``overrides``
+        as in :class:`AmaranthCore` (POWERLINK setpoints)."""
         comp = MyoControl(buses, boards_per_bus, clk_freq=SYS_CLK_HZ)
         ios = {}
         for b in range(buses):
             for k, sig in bus_ios(b).items():
                 ios[f"spi{b}__{k}"] = sig
-        return self.add_amaranth_core("myocontrol", comp, ios)
+        return self.add_amaranth_core("myocontrol", comp, ios, overrides=overrides)
 
     def add_lighthouse(self, sensors, sensor_pins, uart_tx=None, esp=None):
         """Lighthouse decoders on ``sensor_pins`` (N bits), stamped with the timestamp core's
@@ -109,7 +110,9 @@ class RoboySoC(SoCCore):
         if not os.path.isfile(fw):
             raise FileNotFoundError(f"firmware image {fw} was not built")
         data = get_mem_data(fw, data_width=32, endianness=self.cpu.endianness)
-        self.init_rom("rom", contents=data, auto_size=True)
+        # auto_size shrinks the ROM to the image, so every firmware change is a gateware
+        # change; a target can keep the full ROM to reuse its Verilator model instead
+        self.init_rom("rom", contents=data, auto_size=getattr(self, "rom_auto_size", True))
 
 
 def finish_build(soc, out_dir):

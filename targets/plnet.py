@@ -33,10 +33,13 @@ from litex.soc.interconnect.csr import CSRStatus
 from migen import Instance, Record, Signal
 
 import soc  # noqa: F401  (PATH setup)
+from cores.myocontrol import MyoControl
 from cores.powerlink.hub import Hub
+from cores.powerlink.pdo import PReqMotor, PResMotor
 from soc.base import SYS_CLK_HZ, RoboySoC, add_firmware
+from soc.powerlink import RMII_LINK, pdo_feedback, pdo_overrides
 from soc.quiet import build_log
-from targets.sim import SIM_MODULES, _source_hash
+from targets.sim import SIM_MODULES, _source_hash, add_virtual_myocontrol
 
 __all__ = ["build", "run", "MAX_CNS", "HUB_DELAY"]
 
@@ -67,27 +70,62 @@ class _Platform(SimPlatform):
         pass
 
 
-class CNSoC(RoboySoC):
-    """One CN: VexRiscv + LiteEth on RMII pads + node-id strap pins (CSR ``plstrap_node``)."""
+def _assist(soc, name, comp, pads, ios=None):
+    """``comp`` (CNAssist / MNAssist) between the RMII ``pads`` and a LiteEth MAC on RMII."""
+    mac = Record(RMII_LINK)
+    ios = dict(ios or {})
+    ios.update({"pads__tx_en": pads.tx_en, "pads__txd": pads.tx_data,
+                "pads__crs_dv": pads.crs_dv, "pads__rxd": pads.rx_data,
+                "mac__tx_en": mac.tx_en, "mac__txd": mac.tx_data,
+                "mac__crs_dv": mac.crs_dv, "mac__rxd": mac.rx_data})
+    core = soc.add_amaranth_core(name, comp, ios=ios)
+    soc.add_rmii_ethernet(mac)
+    return core
 
-    def __init__(self, out_dir):
+
+class CNSoC(RoboySoC):
+    """One CN: VexRiscv + LiteEth on RMII pads + node-id strap pins (CSR ``plstrap_node``).
+
+    ``assist``: the PRes auto-response (``pl_cn`` core) between LiteEth and the pads, with
+    MyoControl on ``spi_buses`` x ``boards_per_bus`` virtual boards mapped to the 12 PDO
+    motors in gateware (soc/powerlink.py); without it the firmware answers PReqs itself."""
+
+    def __init__(self, out_dir, assist=True, spi_buses=2, boards_per_bus=6):
         io = [("sys_clk", 0, Pins(1)), ("sys_rst", 0, Pins(1)), _serial(0),
               ("rmii", 0, *_RMII), ("strap", 0, Pins(8))]
         platform = _Platform("SIM", io, name=CN_MODULE)
         self.crg = CRG(platform.request("sys_clk"))
         RoboySoC.__init__(self, platform, out_dir, ident="Roboy POWERLINK CN (plnet)",
                           uart_name="sim", module_prefix="cn_")
+        self.rom_auto_size = False         # firmware changes need no Verilator rebuild
         self.plstrap = LiteXModule()
         self.plstrap.node = CSRStatus(8, description="POWERLINK node id from the strap pins "
                                                      "(0: no automatic start)")
         self.comb += self.plstrap.node.status.eq(platform.request("strap"))
-        self.add_rmii_ethernet(platform.request("rmii"))
+        pads = platform.request("rmii")
+        motors = spi_buses * boards_per_bus
+        if not assist:
+            if motors:
+                add_virtual_myocontrol(self, spi_buses, boards_per_bus)
+            self.add_rmii_ethernet(pads)
+            return
+        from cores.powerlink.assist import CNAssist
+        setpoints, valid = Signal(PReqMotor.size * 12), Signal()
+        overrides = None
+        feedback = Signal(PResMotor.size * 12)
+        if motors:
+            regmap = MyoControl(spi_buses, boards_per_bus).regmap
+            overrides = pdo_overrides(regmap, setpoints, valid, min(motors, 12))
+            myo = add_virtual_myocontrol(self, spi_buses, boards_per_bus, overrides)
+            self.comb += feedback.eq(pdo_feedback(myo, regmap, min(motors, 12)))
+        _assist(self, "pl_cn", CNAssist(), pads,
+                {"setpoints": setpoints, "setpoints_valid": valid, "feedback": feedback})
 
 
 class NetSoC(RoboySoC):
     """The Verilator top: the MN SoC with the hub and ``n_cns`` CN instances inside."""
 
-    def __init__(self, out_dir, n_cns, cn_sources):
+    def __init__(self, out_dir, n_cns, cn_sources, assist=True):
         io = [("sys_clk", 0, Pins(1)), ("sys_rst", 0, Pins(1))]
         io += [_serial(k) for k in range(n_cns + 1)]
         io += [("pltap", 0, Subsignal("crs_dv", Pins(1)), Subsignal("rxd", Pins(2)))]
@@ -95,15 +133,21 @@ class NetSoC(RoboySoC):
         self.crg = CRG(platform.request("sys_clk"))
         RoboySoC.__init__(self, platform, out_dir, ident="Roboy POWERLINK MN (plnet)",
                           uart_name="sim")
+        self.rom_auto_size = False
         ports = n_cns + 2                     # MN, CNs, tap
-        links = [Record([("tx_en", 1), ("tx_data", 2), ("crs_dv", 1), ("rx_data", 2)])
-                 for _ in range(ports)]
+        links = [Record(RMII_LINK) for _ in range(ports)]
         hub_ios = {}
         for i, r in enumerate(links):
             hub_ios.update({f"port{i}__tx_en": r.tx_en, f"port{i}__txd": r.tx_data,
                             f"port{i}__crs_dv": r.crs_dv, f"port{i}__rxd": r.rx_data})
         self.add_amaranth_core("plhub", Hub(ports, delay=HUB_DELAY), ios=hub_ios)
-        self.add_rmii_ethernet(links[0])
+        if assist:
+            # the isochronous phase (SoC, PReqs, PRes collection, SoA) in gateware
+            from cores.powerlink.mn_iso import MNIso
+            _assist(self, "pl_iso", MNIso(n_slots=MAX_CNS), links[0],
+                    {"timestamp": self.timestamp.ports["count"]})
+        else:
+            self.add_rmii_ethernet(links[0])
         for k in range(1, n_cns + 1):
             ser = platform.request("serial", k)
             lk = links[k]
@@ -133,11 +177,11 @@ def _sim_config(n_cns, port, max_cycles, pcap):
     return cfg
 
 
-def _build_cn(out_dir, log, verbose):
+def _build_cn(out_dir, assist, log, verbose):
     """Builds the CN SoC (Verilog + firmware); returns its Verilog sources and .init files."""
     cn_dir = os.path.join(out_dir, "cn")
     with build_log(os.path.join(cn_dir, "build.log"), verbose):
-        cn = CNSoC(cn_dir)
+        cn = CNSoC(cn_dir, assist=assist)
         builder = Builder(cn, output_dir=cn_dir, compile_gateware=False,
                           csr_json=os.path.join(cn_dir, "csr.json"))
         add_firmware(builder)
@@ -150,32 +194,34 @@ def _build_cn(out_dir, log, verbose):
     return sources, inits
 
 
-def build(out_dir, n_cns=5, port=2400, max_cycles=0, log=print, verbose=False):
-    """Generate the CN and MN SoCs, compile their firmware and the one Verilator model."""
+def build(out_dir, n_cns=5, assist=True, port=2400, max_cycles=0, log=print, verbose=False):
+    """Generate the CN and MN SoCs, compile their firmware and the one Verilator model.
+    ``assist``: CN PRes auto-response + MN SoC timer in gateware (else firmware only)."""
     if not isinstance(n_cns, int) or not 1 <= n_cns <= MAX_CNS:
         raise ValueError(f"plnet n_cns must be an integer in 1..{MAX_CNS}, not {n_cns!r}")
     t0 = time.time()
     out_dir = os.path.abspath(out_dir)
     os.makedirs(out_dir, exist_ok=True)
     log(f"[plnet] CN SoC: elaborating and compiling its firmware ({out_dir}/cn)")
-    cn_sources, cn_inits = _build_cn(out_dir, log, verbose)
+    cn_sources, cn_inits = _build_cn(out_dir, assist, log, verbose)
     log(f"[plnet] MN SoC with a hub and {n_cns} CN instances ({out_dir})")
     mods = os.path.join(out_dir, "sim_modules")
     shutil.rmtree(mods, ignore_errors=True)
     shutil.copytree(SIM_MODULES, mods)
     with build_log(os.path.join(out_dir, "build.log"), verbose):
-        net = NetSoC(out_dir, n_cns, cn_sources)
+        net = NetSoC(out_dir, n_cns, cn_sources, assist=assist)
         builder = Builder(net, output_dir=out_dir, compile_gateware=False,
                           csr_json=os.path.join(out_dir, "csr.json"))
         add_firmware(builder)
         builder.build(sim_config=_sim_config(n_cns, port, max_cycles, "capture.pcap"),
                       run=False, extra_mods=sorted(os.listdir(SIM_MODULES)),
-                      extra_mods_path=mods, opt_level="O3", interactive=False)
+                      extra_mods_path=mods, opt_level="O3", interactive=False,
+                      jobs=os.cpu_count())   # LiteX's default `make -j` starts every file at once
     gw = os.path.join(out_dir, "gateware")
     for path in cn_inits:              # $readmemh paths are relative to Vsim's directory
         shutil.copy(path, gw)
     with open(os.path.join(out_dir, "roboy_build.json"), "w") as f:
-        json.dump({"target": "plnet", "n_cns": n_cns}, f)
+        json.dump({"target": "plnet", "n_cns": n_cns, "assist": assist}, f)
     stamp = os.path.join(gw, "obj_dir", ".roboy-src-hash")
     digest = _source_hash(gw)
     if os.path.exists(os.path.join(gw, "obj_dir", "Vsim")) and os.path.exists(stamp) \

@@ -73,27 +73,34 @@ class SimRoboySoC(RoboySoC):
         RoboySoC.__init__(self, platform, out_dir, ident="Roboy SoC (Verilator sim)",
                           uart_name="sim")
         if spi_buses:
-            n = spi_buses * boards_per_bus
-            self.simboards = LiteXModule()
-            self.simboards.plugged = CSRStorage(n, reset=(1 << n) - 1, description=
-                                                "virtual boards plugged in (bit b*N+i)")
-            buses = []
-            for b in range(spi_buses):
-                sig = {k: Signal(w, name=f"myo{b}_{k}") for k, w in
-                       (("sck", 1), ("mosi", 1), ("miso", 1), ("ss_n", boards_per_bus))}
-                buses.append(sig)
-                self.add_amaranth_core(f"myoboards{b}", MyoBoardBus(boards_per_bus, THESIS_PLANT,
-                                                                    first_id=b * boards_per_bus),
-                                       ios={"bus__sck": sig["sck"], "bus__mosi": sig["mosi"],
-                                            "bus__miso": sig["miso"], "bus__ss_n": sig["ss_n"],
-                                            "plugged": self.simboards.plugged.storage[
-                                                b * boards_per_bus:(b + 1) * boards_per_bus]})
-            self.add_myocontrol(spi_buses, boards_per_bus, lambda b: buses[b])
+            add_virtual_myocontrol(self, spi_buses, boards_per_bus)
         if sensors:
             self.add_lighthouse(sensors, platform.request("lighthouse").sensors)
         if ethernet:
             self.ethphy = LiteEthPHYModel(platform.request("eth"))
             self.add_ethernet(phy=self.ethphy, nrxslots=ETH_RX_SLOTS)
+
+
+def add_virtual_myocontrol(soc, spi_buses, boards_per_bus, overrides=None):
+    """MyoControl on ``spi_buses`` x ``boards_per_bus`` virtual MyoRobotics boards (gateware
+    models: SPI slave + BLDC/gearbox/spring plant, cores/myocontrol/model.py), with the CSR
+    ``simboards_plugged`` (one bit per board, bus-major) to unplug boards."""
+    n = spi_buses * boards_per_bus
+    soc.simboards = LiteXModule()
+    soc.simboards.plugged = CSRStorage(n, reset=(1 << n) - 1, description=
+                                       "virtual boards plugged in (bit b*N+i)")
+    buses = []
+    for b in range(spi_buses):
+        sig = {k: Signal(w, name=f"myo{b}_{k}") for k, w in
+               (("sck", 1), ("mosi", 1), ("miso", 1), ("ss_n", boards_per_bus))}
+        buses.append(sig)
+        soc.add_amaranth_core(f"myoboards{b}", MyoBoardBus(boards_per_bus, THESIS_PLANT,
+                                                           first_id=b * boards_per_bus),
+                              ios={"bus__sck": sig["sck"], "bus__mosi": sig["mosi"],
+                                   "bus__miso": sig["miso"], "bus__ss_n": sig["ss_n"],
+                                   "plugged": soc.simboards.plugged.storage[
+                                       b * boards_per_bus:(b + 1) * boards_per_bus]})
+    return soc.add_myocontrol(spi_buses, boards_per_bus, lambda b: buses[b], overrides)
 
 
 def gateware_dir(out_dir):
@@ -179,7 +186,8 @@ def build(out_dir, uart_port=2345, max_cycles=0, log=print, opt_level="O3", verb
                                              sensors=sensors),
                       run=False,
                       extra_mods=sorted(os.listdir(SIM_MODULES)), extra_mods_path=mods,
-                      opt_level=opt_level, interactive=False)
+                      opt_level=opt_level, interactive=False,
+                      jobs=os.cpu_count())   # LiteX's default `make -j` starts every file at once
     finish_build(soc, out_dir)
     if sensors:
         log(f"[sim] writing the virtual lighthouse scene for {sensors} sensors")

@@ -12,6 +12,11 @@ the previous cycle did not fit.  A cycle that did not fit (the sequence not back
 flagged in ``late``; the CNs not yet polled are skipped and the SoC goes out as soon as the
 frame on the wire allows.
 
+The SoA's header bytes (``mn_nmt_status``, ``soa_svid``, ``soa_target``) are sampled in
+the clock the sequence moves to the SoA (before its first di-bit); ``soa_stb`` pulses and
+``soa_count`` moves 2 clocks after the SoA's last di-bit (1 clock after ``tx_en`` fell), the
+earliest the async phase may start.
+
 Per CN (DS 301 style): ``thr`` +8 on each missing or bad PRes, -1 on each good one; ``lost``
 set when ``thr`` reaches ``threshold`` (15: two consecutive misses), cleared (``thr`` = 0) by
 the next good PRes; ``loss_events`` counts the transitions to lost.  ``lat_last``/``lat_max``:
@@ -41,7 +46,8 @@ class MNTimer(wiring.Component):
     Configuration ports (CSRs in the SoC): ``cycle_ticks`` (clocks per cycle, 20 ns each;
     20000 = 400 us), ``pres_timeout_ticks`` (default 1250 = 25 us, counted from the PReq's
     end), ``threshold`` (default 15), ``cn_node_id[i]``, ``cn_enable`` (bit i: poll CN slot
-    i), ``preq_flags`` (default RD), ``pdo_version``, ``mn_nmt_status`` (SoA byte 17),
+    i), ``preq_flags`` (default RD), ``cn_rd`` (bit i: RD flag for slot i, ANDed with
+    ``preq_flags``' RD; default all set), ``pdo_version``, ``mn_nmt_status`` (SoA byte 17),
     ``soa_svid``/``soa_target`` (SoA RequestedServiceID/Target, default 0 = none),
     ``run`` (cycles on).
 
@@ -49,7 +55,8 @@ class MNTimer(wiring.Component):
     ``feedback[i]`` out (payload of slot i's last good PRes), ``pres_stb`` (bit i pulses on
     a good PRes of slot i).
 
-    Status: ``cycles``, ``cycle_overrun`` (16 bit), ``late`` (last SoC off its slot),
+    Status: ``cycles``, ``soa_count`` (SoAs sent), ``soa_stb`` (pulse 2 clocks after each
+    SoA's last di-bit), ``cycle_overrun`` (16 bit), ``late`` (last SoC off its slot),
     ``soc_start`` (clock count of the last SoC's first di-bit, 32 bit), ``soc_period``,
     ``soc_period_min``, ``soc_period_max`` (clocks; jitter = max - min), ``soc_stb`` (pulse
     at each SoC start); per slot ``lat_last``, ``lat_max``, ``thr``, ``lost``, ``pres_ok``,
@@ -71,11 +78,12 @@ class MNTimer(wiring.Component):
             "tx": Out(stream.Signature(TxByte)),
             "tx_en": In(1),
             "run": In(1, init=1),
-            "cycle_ticks": In(24, init=20000), "pres_timeout_ticks": In(16, init=1250),
+            "cycle_ticks": In(32, init=20000), "pres_timeout_ticks": In(16, init=1250),
             "threshold": In(8, init=15),
             "cn_node_id": In(data.ArrayLayout(unsigned(8), n_cns),
                              init=list(range(1, n_cns + 1))),
             "cn_enable": In(n_cns, init=(1 << n_cns) - 1),
+            "cn_rd": In(n_cns, init=(1 << n_cns) - 1),
             "preq_flags": In(8, init=frames.FL_RD), "pdo_version": In(8),
             "mn_nmt_status": In(8, init=frames.ST_OPERATIONAL),
             "soa_svid": In(8, init=frames.SV_NONE), "soa_target": In(8),
@@ -83,6 +91,7 @@ class MNTimer(wiring.Component):
             "feedback": Out(data.ArrayLayout(Feedback, n_cns)),
             "pres_stb": Out(n_cns),
             "cycles": Out(32), "cycle_overrun": Out(16), "late": Out(1),
+            "soa_stb": Out(1), "soa_count": Out(32),
             "soc_stb": Out(1), "soc_start": Out(32), "soc_period": Out(32),
             "soc_period_min": Out(32, init=2**32 - 1), "soc_period_max": Out(32),
             "lat_last": Out(u16n), "lat_max": Out(u16n),
@@ -96,7 +105,7 @@ class MNTimer(wiring.Component):
         mn_mac = self.mac_prefix + bytes([frames.NODE_MN])
 
         # --- time: cycle grid, free-running clock count, NetTime and RelativeTime ---
-        t = Signal(24)
+        t = Signal(32)
         now = Signal(32)
         sec, ns = Signal(32), Signal(32)
         sub_us, rel_us = Signal(range(1000 // CLK_NS)), Signal(64)
@@ -143,6 +152,8 @@ class MNTimer(wiring.Component):
         # --- transmit: three frame kinds, header by index, body shifted out ---
         k = Signal(range(n + 1))        # CN slot being polled
         node = Signal(8)
+        pflags = Signal(8)          # PReq byte 18 of the slot being polled
+        soa_nmt, soa_svid, soa_target = Signal(8), Signal(8), Signal(8)    # this SoA's
         idx = Signal(7)
         body = Signal(Setpoints.size)
         hdr = lambda dst_mac: {i: b for i, b in enumerate(dst_mac)} | \
@@ -151,15 +162,15 @@ class MNTimer(wiring.Component):
         soc_b = byte_mux(m, idx, hdr(frames.MAC_SOC) | {14: frames.MT_SOC,
                                                         15: frames.NODE_BCAST}, body[:8])
         preq_tab = hdr(self.mac_prefix) | {5: node, 14: frames.MT_PREQ, 15: node,
-                                           18: self.preq_flags, 20: self.pdo_version,
+                                           18: pflags, 20: self.pdo_version,
                                            22: frames.PREQ_PAYLOAD & 0xFF,
                                            23: frames.PREQ_PAYLOAD >> 8}
         for i in (17, 19, 21):
             preq_tab[i] = 0
         preq_b = byte_mux(m, idx, preq_tab, body[:8])
         soa_b = byte_mux(m, idx, hdr(frames.MAC_SOA) | {
-            14: frames.MT_SOA, 15: frames.NODE_BCAST, 17: self.mn_nmt_status,
-            20: self.soa_svid, 21: self.soa_target, 22: frames.EPL_VERSION}, 0)
+            14: frames.MT_SOA, 15: frames.NODE_BCAST, 17: soa_nmt,
+            20: soa_svid, 21: soa_target, 22: frames.EPL_VERSION}, 0)
 
         cnt = Signal(16)            # latency / timeout counter
         late_pending = Signal()
@@ -167,10 +178,14 @@ class MNTimer(wiring.Component):
         soc_started = Signal()
         have_period = Signal()
         take = self.tx.valid & self.tx.ready
-        m.d.sync += [self.soc_stb.eq(0), self.pres_stb.eq(0)]
+        m.d.sync += [self.soc_stb.eq(0), self.pres_stb.eq(0), self.soa_stb.eq(0)]
         this_late = Signal()
         tx_en_prev = Signal()
         m.d.sync += tx_en_prev.eq(self.tx_en)
+        soa_tail = Signal()         # SoA bytes all taken, its padding/FCS still going out
+        with m.If(soa_tail & tx_en_prev & ~self.tx_en):
+            m.d.sync += [soa_tail.eq(0), self.soa_stb.eq(1),
+                         self.soa_count.eq(self.soa_count + 1)]
 
         def miss_or_good(good):
             for i in range(n):
@@ -229,12 +244,17 @@ class MNTimer(wiring.Component):
                 with m.If(late_pending):
                     m.next = "IDLE"     # out of time: skip the remaining CNs and the SoA
                 with m.Elif(k == n):
+                    m.d.sync += [soa_nmt.eq(self.mn_nmt_status), soa_svid.eq(self.soa_svid),
+                                 soa_target.eq(self.soa_target)]
                     m.next = "SOA"
                 with m.Elif(self.cn_enable.bit_select(k, 1)):
                     for i in range(n):
                         with m.If(k == i):
+                            rd = self.cn_rd[i]
                             m.d.sync += [body.eq(self.setpoints[i]),
-                                         node.eq(self.cn_node_id[i])]
+                                         node.eq(self.cn_node_id[i]),
+                                         pflags.eq(Mux(rd, self.preq_flags,
+                                                       self.preq_flags & (0xFF ^ frames.FL_RD)))]
                     m.d.sync += idx.eq(0)
                     m.next = "PREQ"
                 with m.Else():
@@ -281,6 +301,7 @@ class MNTimer(wiring.Component):
                 with m.If(take):
                     m.d.sync += idx.eq(idx + 1)
                     with m.If(idx == _SOA_LEN - 1):
+                        m.d.sync += soa_tail.eq(1)
                         m.next = "IDLE"
         with m.If(grid & ~fsm.ongoing("IDLE")):
             m.d.sync += late_pending.eq(1)

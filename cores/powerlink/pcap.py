@@ -6,7 +6,10 @@ the FCS is stripped, as captures from a NIC usually are.
 """
 import struct
 
-__all__ = ["write_pcap"]
+__all__ = ["write_pcap", "read_pcap"]
+
+_NS_MAGIC = 0xA1B23C4D
+_FCS_FLAG = (1 << 26) | (2 << 28)      # link-type bits: every record ends in a 4-byte FCS
 
 
 def write_pcap(path, frames, clk_hz=50e6, strip_fcs=True):
@@ -23,3 +26,29 @@ def write_pcap(path, frames, clk_hz=50e6, strip_fcs=True):
             f.write(data)
             n += 1
     return n
+
+
+def read_pcap(path, clk_hz=50e6):
+    """Frames of a pcap written by the ``pcaptap`` sim module (nanosecond timestamps = clock
+    of the first preamble di-bit, FCS included and flagged in the link type) as
+    :class:`~.tap.Frame` objects with ``start`` in clocks.  Raises ValueError on anything
+    else, naming what is wrong."""
+    from .tap import Frame
+    with open(path, "rb") as f:
+        raw = f.read()
+    if len(raw) < 24:
+        raise ValueError(f"{path}: {len(raw)} bytes, not a pcap file")
+    magic, _, _, _, _, _, link = struct.unpack("<IHHiIII", raw[:24])
+    if magic != _NS_MAGIC or link != 1 | _FCS_FLAG:
+        raise ValueError(f"{path}: magic 0x{magic:08x} / link type 0x{link:08x}, expected "
+                         f"0x{_NS_MAGIC:08x} / 0x{1 | _FCS_FLAG:08x} (pcaptap)")
+    frames, at = [], 24
+    while at + 16 <= len(raw):
+        sec, ns, incl, orig = struct.unpack("<IIII", raw[at:at + 16])
+        data = raw[at + 16:at + 16 + incl]
+        if len(data) < incl:
+            break                      # the model was stopped while writing: last record cut
+        start = round((sec * 10**9 + ns) * clk_hz / 1e9)
+        frames.append(Frame(start, None, data, 32 + 4 * len(data)))
+        at += 16 + incl
+    return frames

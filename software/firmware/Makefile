@@ -6,6 +6,9 @@ include $(SOC_DIRECTORY)/software/common.mak
 PYTHON ?= python3
 FW_VERSION := $(shell git -C $(FIRMWARE_DIRECTORY) describe --always --dirty 2>/dev/null || echo unknown)
 CFLAGS += -I$(FIRMWARE_DIRECTORY) -I. -DFW_VERSION='"$(FW_VERSION)"' -Wall -Werror
+# -O2 instead of LiteX's -Os: the POWERLINK MN turns each PRes around into the next PReq in
+# software, and code speed is cycle time there (the image stays far below the 64 KiB ROM).
+CFLAGS += -O2
 
 # Every .c file of the firmware folder is part of the image; a file for a core that a build
 # does not have compiles to nothing (guarded by that core's CSR_<CORE>_BASE from csr.h).

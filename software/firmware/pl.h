@@ -40,9 +40,9 @@ void pl_log_dump(void);
 uint64_t pl_now(void);              /* sys cycles */
 /* Wire time of a frame of len bytes (without FCS; padded to 60) at 100 Mbit/s, preamble, FCS
  * and inter-frame gap included; and the shortest cycle that fits ncns CNs (SoC, PReq +
- * response + PRes per CN, SoA, one async frame of PL_ASYNC_MTU). */
+ * response_ns + PRes per CN, SoA, one async frame of PL_ASYNC_MTU). */
 uint32_t pl_wire_ns(int len);
-uint32_t pl_min_cycle_ns(int ncns);
+uint32_t pl_min_cycle_ns(int ncns, uint32_t response_ns);
 uint64_t pl_us_to_cycles(uint32_t us);
 uint32_t pl_cycles_to_us(uint64_t c);
 /* Checks the length a message type needs; returns 0 if the frame is acceptable. */
@@ -50,11 +50,12 @@ int pl_check_frame(const uint8_t *f, int len);
 
 /* CN (pl_cn.c) */
 void cn_start(uint8_t node_id);
+void cn_assist_off(void);           /* CN: stop the gateware PRes auto-response now */
 void cn_frame(const uint8_t *f, int len);
 void cn_tick(void);
 
 /* MN (pl_mn.c) */
-int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns);
+int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns, uint32_t response_ns);
 void mn_frame(const uint8_t *f, int len);
 void mn_tick(void);
 

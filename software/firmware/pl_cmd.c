@@ -16,10 +16,10 @@
 static void counters(void)
 {
 	const struct pl_counters *c = &pl.cnt;
-	printf("rx=%u tx=%u rx_pl=%u foreign=%u not_for_us=%u hw_dropped=%u\n",
+	printf("rx=%u tx=%u rx_pl=%u foreign=%u not_for_us=%u ignored=%u hw_dropped=%u\n",
 	       (unsigned)pl_eth_stats.rx, (unsigned)pl_eth_stats.tx, (unsigned)c->rx_pl,
 	       (unsigned)pl_eth_stats.rx_foreign, (unsigned)pl_eth_stats.rx_not_for_us,
-	       (unsigned)pl_eth_stats.rx_dropped_hw);
+	       (unsigned)pl_eth_stats.rx_ignored, (unsigned)pl_eth_stats.rx_dropped_hw);
 	printf("oversized=%u truncated=%u bad_mtyp=%u bad_service=%u nmt_rejected=%u\n",
 	       (unsigned)c->oversized, (unsigned)c->truncated, (unsigned)c->bad_mtyp,
 	       (unsigned)c->bad_service, (unsigned)c->nmt_rejected);
@@ -40,15 +40,19 @@ static int status(void)
 
 static int nodes(void)
 {
-	static const char *steps[] = {"ident", "status", "sdo", "enable_rto", "start", "operational"};
+	static const char *steps[] = {"ident", "status", "sdo", "enable_rto", "start", "operational",
+				      "refused"};
 	for (int i = 0; i < mn.ncns; i++) {
 		struct mn_cn *c = &mn.cn[i];
-		printf("cn %u: state=%s step=%s iso=%u boots=%u losses=%u pres_ok=%u pres_miss=%u "
-		       "lat_us=%u/%u/%u\n", c->id, pl_state_name(c->nmt), steps[c->step], c->in_iso,
-		       (unsigned)c->boots, (unsigned)c->losses, (unsigned)c->pres_ok,
-		       (unsigned)c->pres_miss, (unsigned)c->lat_min_us,
-		       (unsigned)(c->pres_ok ? c->lat_sum_us / c->pres_ok : 0),
-		       (unsigned)c->lat_max_us);
+		printf("cn %u: state=%s step=%s iso=%u boots=%u losses=%u pres_ok=%u pres_miss=%u ",
+		       c->id, pl_state_name(c->nmt), steps[c->step], c->in_iso, (unsigned)c->boots,
+		       (unsigned)c->losses, (unsigned)c->pres_ok, (unsigned)c->pres_miss);
+		if (mn.hw_soc)         /* measured by the gateware at the MN's pins */
+			printf("lat_clk=%u/%u\n", (unsigned)c->lat_clk, (unsigned)c->lat_max_clk);
+		else
+			printf("lat_us=%u/%u/%u\n", (unsigned)c->lat_min_us,
+			       (unsigned)(c->pres_ok ? c->lat_sum_us / c->pres_ok : 0),
+			       (unsigned)c->lat_max_us);
 	}
 	return 0;
 }
@@ -59,12 +63,23 @@ static int stats(void)
 	uint32_t n = s->periods ? s->periods : 1;
 	printf("cycle_us=%u pres_timeout_us=%u threshold=%u\n", (unsigned)mn.cycle_us,
 	       (unsigned)mn.pres_timeout_us, (unsigned)mn.threshold);
-	printf("cycles=%u overruns=%u late_pres=%u unexpected=%u\n", (unsigned)s->cycles,
-	       (unsigned)s->overruns, (unsigned)s->late_pres, (unsigned)s->unexpected);
+	printf("cycles=%u overruns=%u late_pres=%u unexpected=%u async_late=%u\n",
+	       (unsigned)s->cycles, (unsigned)s->overruns, (unsigned)s->late_pres,
+	       (unsigned)s->unexpected, (unsigned)s->async_late);
 	printf("period_us min=%u avg=%u max=%u busy_max_us=%u\n",
 	       (unsigned)(s->period_min_us == 0xFFFFFFFF ? 0 : s->period_min_us),
 	       (unsigned)(s->period_sum_us / n), (unsigned)s->period_max_us,
 	       (unsigned)s->busy_max_us);
+#ifdef CSR_PL_ISO_BASE
+	/* the gateware engine's own view, exact to the clock (20 ns) */
+	uint32_t pmin = pl_iso_period_min_read(), pmax = pl_iso_period_max_read();
+	printf("engine=%s soc_cycles=%u period_clk last=%u min=%u max=%u jitter_ns=%u "
+	       "cycle_overrun=%u tx_conflicts=%u\n", mn.hw_soc ? "on" : "off",
+	       (unsigned)pl_iso_cycles_read(), (unsigned)pl_iso_period_read(),
+	       (unsigned)(pmin == 0xFFFFFFFF ? 0 : pmin), (unsigned)pmax,
+	       (unsigned)(pmin == 0xFFFFFFFF || pmax < pmin ? 0 : (pmax - pmin) * 20),
+	       (unsigned)pl_iso_cycle_overrun_read(), (unsigned)pl_iso_tx_conflicts_read());
+#endif
 	printf("boot_to_operational_us=%u\n", s->boot_done ?
 	       (unsigned)pl_cycles_to_us(s->boot_done - s->boot_start) : 0);
 	return 0;
@@ -149,35 +164,50 @@ static int cmd_pl(int argc, char **argv)
 	if (!strcmp(sub, "mn")) {
 		uint8_t cns[MN_MAX_CNS];
 		int n = 0;
-		if (argc < 4 || shell_parse_u32(argv[2], &a)) {
-			printf("usage: pl mn <cycle-us> <cn-id> [cn-id ...]\n");
+		unsigned int rt = PL_CN_RESPONSE_NS;
+		int first = 3;
+		if (argc > 4 && !strcmp(argv[3], "-r")) {
+			if (shell_parse_u32(argv[4], &rt) || !rt) {
+				printf("error: bad response time '%s' (ns, > 0)\n", argv[4]);
+				return 1;
+			}
+			first = 5;
+		}
+		if (argc <= first || shell_parse_u32(argv[2], &a)) {
+			printf("usage: pl mn <cycle-us> [-r <cn-response-ns>] <cn-id> [cn-id ...]\n");
 			return 1;
 		}
-		for (int i = 3; i < argc; i++) {
+		for (int i = first; i < argc; i++) {
 			if (shell_parse_u32(argv[i], &b) || b < 1 || b > 239 || n == MN_MAX_CNS) {
 				printf("error: bad CN id '%s'\n", argv[i]);
 				return 1;
 			}
 			cns[n++] = b;
 		}
-		uint32_t need = (pl_min_cycle_ns(n) + 999) / 1000;
+		uint32_t need = (pl_min_cycle_ns(n, rt) + 999) / 1000;
 		if (a < need) {
 			printf("error: cycle %u us (0x1006) too short for %d CNs: needs >= %u us "
 			       "(SoC %u ns + %d x (PReq %u + response %u + PRes %u ns) + SoA %u ns + "
 			       "async %u ns)\n", a, n, (unsigned)need, (unsigned)pl_wire_ns(60), n,
-			       (unsigned)pl_wire_ns(24 + PREQ_PAYLOAD), (unsigned)PL_CN_RESPONSE_NS,
+			       (unsigned)pl_wire_ns(24 + PREQ_PAYLOAD), (unsigned)rt,
 			       (unsigned)pl_wire_ns(24 + PRES_PAYLOAD), (unsigned)pl_wire_ns(60),
 			       (unsigned)pl_wire_ns(PL_ASYNC_MTU));
 			return 1;
 		}
 		od.cycle_len_us = a;              /* the MN's own 0x1006; written to each CN at boot */
-		mn_start(a, cns, n);
+		mn_start(a, cns, n, rt);
 		return status();
 	}
 	if (!strcmp(sub, "stop")) {
+		if (pl.role == PL_ROLE_CN)
+			cn_assist_off();
 		pl.role = PL_ROLE_NONE;
 		pl.nmt = ST_OFF;
 		timer0_en_write(0);
+#ifdef CSR_PL_ISO_BASE
+		pl_iso_ctrl_write(0);
+		mn.hw_soc = 0;
+#endif
 		return 0;
 	}
 	if (!strcmp(sub, "nodes"))
@@ -220,6 +250,10 @@ static int cmd_pl(int argc, char **argv)
 				printf("usage: pl motors <cn-id>\n");
 				return 1;
 			}
+#ifdef CSR_PL_ISO_BASE
+			if (mn.hw_soc)
+				mn_iso_feedback(c - mn.cn);
+#endif
 			motors(c->pres);
 			return 0;
 		}

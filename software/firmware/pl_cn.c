@@ -49,12 +49,48 @@ void cn_start(uint8_t node_id)
 	pl.nmt = ST_OFF;
 	uint8_t mac[6] = {0x02, 0x52, 0x42, 0x59, 0x00, node_id};  /* locally administered */
 	pl_eth_init(mac);
+	pl_eth_ignore = 1 << MT_PRES;      /* the other CNs' PRes: nothing for us in them */
 	pl_set_state(ST_INIT);
 	od_init(node_id);
 	reset_app();
 }
 
 static int rs_count(void) { return async_len ? 1 : 0; }
+
+#ifdef CSR_PL_CN_BASE
+/* The gateware answers PReqs (cores/powerlink/assist.py CNAssist) and moves PDO data to and
+ * from MyoControl itself; the firmware only keeps its PRes header bytes and its enable in
+ * step with the NMT state (on from PreOp2, like the firmware PRes). */
+static int assist_on(void)
+{
+	return pl.nmt == ST_PREOP2 || pl.nmt == ST_RTO || pl.nmt == ST_OPERATIONAL;
+}
+
+static uint32_t ctrl_w = 0xFFFFFFFF, pres_w = 0xFFFFFFFF;   /* last written */
+
+void cn_assist_off(void)
+{
+	pl_cn_ctrl_write(ctrl_w = 0);   /* silent at once: a stopped node must not answer */
+}
+
+static void assist_sync(void)
+{
+	uint32_t ctrl = (uint32_t)assist_on() << CSR_PL_CN_CTRL_ENABLE_OFFSET |
+			(uint32_t)pl.node_id << CSR_PL_CN_CTRL_NODE_ID_OFFSET;
+	uint32_t pres = (uint32_t)pl.nmt << CSR_PL_CN_PRES_NMT_STATUS_OFFSET |
+			(uint32_t)(pl.nmt == ST_OPERATIONAL ? FL_RD : 0) << CSR_PL_CN_PRES_FLAGS_OFFSET |
+			(uint32_t)(rs_count() & 7) << CSR_PL_CN_PRES_PRRS_OFFSET;
+	if (pres != pres_w)
+		pl_cn_pres_write(pres_w = pres);
+	if (ctrl != ctrl_w)
+		pl_cn_ctrl_write(ctrl_w = ctrl);
+}
+#define PRES_BY_GATEWARE assist_on()
+#else
+#define PRES_BY_GATEWARE 0
+static void assist_sync(void) {}
+void cn_assist_off(void) {}
+#endif
 
 #ifdef CSR_MYOCONTROL_BASE
 /* PReq -> MyoControl motor m: setpoint<m>, then ctrl<m>.mode and .enable (deadband kept).
@@ -98,7 +134,8 @@ static void apply_setpoints(const uint8_t *p)
 		mo->mode = p[m * PREQ_MOTOR_BYTES + 4];
 #ifdef CSR_MYOCONTROL_BASE
 		if (m < PL_HW_MOTORS) {
-			myo_apply(m, mo);
+			if (!PRES_BY_GATEWARE)
+				myo_apply(m, mo);   /* with the assist the gateware already did */
 			continue;
 		}
 #endif
@@ -112,6 +149,7 @@ static void apply_setpoints(const uint8_t *p)
 		mo->status = 0x0001 | (mo->mode << 4);   /* bit 0: enabled */
 	}
 }
+
 
 static void send_pres(void)
 {
@@ -148,7 +186,11 @@ static void send_ident(void)
 	wr16(tx + 28, 1500);                 /* MTU */
 	wr16(tx + 30, PREQ_PAYLOAD);         /* PollInSize */
 	wr16(tx + 32, PRES_PAYLOAD);         /* PollOutSize */
-	wr32(tx + 34, PL_CN_RESPONSE_NS);    /* ResponseTime: firmware PRes, not openMAC */
+#ifdef CSR_PL_CN_BASE
+	wr32(tx + 34, PL_CN_ASSIST_RESPONSE_NS);   /* ResponseTime: PRes from gateware */
+#else
+	wr32(tx + 34, PL_CN_RESPONSE_NS);          /* ResponseTime: PRes from firmware */
+#endif
 	wr32(tx + 40, od.device_type);
 	wr32(tx + 44, od.vendor_id);
 	wr32(tx + 48, od.product_code);
@@ -276,7 +318,14 @@ void cn_frame(const uint8_t *f, int len)
 				else
 					pl.cnt.truncated++;
 			}
-			send_pres();
+			if (PRES_BY_GATEWARE) {
+#ifdef CSR_MYOCONTROL_BASE
+				for (int m = 0; m < PL_HW_MOTORS; m++)
+					myo_feedback(m, &od.motor[m]);   /* for SDO reads of the motor objects */
+#endif
+			} else {
+				send_pres();
+			}
 		}
 		break;
 	case MT_SOA:
@@ -291,6 +340,7 @@ void cn_frame(const uint8_t *f, int len)
 void cn_tick(void)
 {
 	od.nmt_state = pl.nmt;
+	assist_sync();
 	uint64_t now = pl_now();
 	if (pl.nmt == ST_NOT_ACTIVE &&
 	    now - pl.state_since > pl_us_to_cycles(od.basic_eth_timeout_us)) {

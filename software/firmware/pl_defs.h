@@ -76,6 +76,7 @@ enum { SDO_WRITE_BY_INDEX = 1, SDO_READ_BY_INDEX = 2 };
 
 /* cycle budget (pl_min_cycle_ns): what the MN reserves per cycle */
 #define PL_CN_RESPONSE_NS 1000000  /* PReq -> PRes of a firmware CN (IdentResponse ResponseTime) */
+#define PL_CN_ASSIST_RESPONSE_NS 1000 /* ... of a CN with the gateware assist (one IFG + margin) */
 #define PL_ASYNC_MTU 1514          /* largest frame a node may send in the async slot */
 
 static inline uint16_t rd16(const uint8_t *p) { return p[0] | (p[1] << 8); }

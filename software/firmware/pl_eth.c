@@ -11,6 +11,41 @@
 #include "pl_eth.h"
 
 #define SLOT(n) ((volatile uint8_t *)(ETHMAC_BASE + ETHMAC_SLOT_SIZE * (n)))
+#define SLOT32(n) ((volatile uint32_t *)(ETHMAC_BASE + ETHMAC_SLOT_SIZE * (n)))
+
+/* Word copies: each access to the slots is a bus transaction, so 32-bit accesses move a
+ * frame ~4x faster than bytes (the MN handles a PRes per CN per cycle). The slots hold the
+ * frame bytes in memory order and the CPU is little-endian, so a word is 4 frame bytes. */
+static void slot_read_from(uint8_t *dst, unsigned int slot, int i, int n)
+{
+	volatile uint32_t *w = SLOT32(slot);
+	for (; i + 4 <= n; i += 4) {
+		uint32_t v = w[i / 4];
+		dst[i] = v;
+		dst[i + 1] = v >> 8;
+		dst[i + 2] = v >> 16;
+		dst[i + 3] = v >> 24;
+	}
+	volatile uint8_t *b = SLOT(slot);
+	for (; i < n; i++)
+		dst[i] = b[i];
+}
+
+static void slot_read(uint8_t *dst, unsigned int slot, int n)
+{
+	slot_read_from(dst, slot, 0, n);
+}
+
+static void slot_write(unsigned int slot, const uint8_t *src, int n)
+{
+	volatile uint32_t *w = SLOT32(slot);
+	int i = 0;
+	for (; i + 4 <= n; i += 4)
+		w[i / 4] = src[i] | src[i + 1] << 8 | src[i + 2] << 16 | (uint32_t)src[i + 3] << 24;
+	volatile uint8_t *b = SLOT(slot);
+	for (; i < n; i++)
+		b[i] = src[i];
+}
 
 const uint8_t PL_MAC_SOC[6]  = {0x01, 0x11, 0x1E, 0x00, 0x00, 0x01};
 const uint8_t PL_MAC_PRES[6] = {0x01, 0x11, 0x1E, 0x00, 0x00, 0x02};
@@ -18,6 +53,7 @@ const uint8_t PL_MAC_SOA[6]  = {0x01, 0x11, 0x1E, 0x00, 0x00, 0x03};
 const uint8_t PL_MAC_ASND[6] = {0x01, 0x11, 0x1E, 0x00, 0x00, 0x04};
 
 struct pl_eth_stats pl_eth_stats;
+uint8_t pl_eth_ignore;
 uint8_t pl_mac[6];
 static unsigned int txslot;
 static uint32_t hw_errors0;
@@ -51,20 +87,28 @@ int pl_eth_recv(uint8_t *buf, int max)
 		unsigned int slot = ethmac_sram_writer_slot_read();
 		int len = ethmac_sram_writer_length_read();
 		int n = len < max ? len : max;
-		volatile uint8_t *src = SLOT(slot);
-		for (int i = 0; i < n; i++)
-			buf[i] = src[i];
-		ethmac_sram_writer_ev_pending_write(1);
-		pl_eth_stats.rx_dropped_hw = ethmac_sram_writer_errors_read() - hw_errors0;
+		/* the header first: on a hub every node gets every frame (the other CNs' PReqs and
+		 * PRes, ...), and copying those whole would cost more time than a cycle has */
+		int head = n < 16 ? n : 16;
+		slot_read(buf, slot, head);
 		pl_eth_stats.rx++;
+		int drop = 0;
 		if (n < 14 || ((buf[12] << 8) | buf[13]) != PL_ETHERTYPE) {
 			pl_eth_stats.rx_foreign++;      /* not POWERLINK: ignored, not an error */
-			continue;
-		}
-		if (!for_us(buf)) {
+			drop = 1;
+		} else if (!for_us(buf)) {
 			pl_eth_stats.rx_not_for_us++;
-			continue;
+			drop = 1;
+		} else if (n > PL_O_MTYP && buf[PL_O_MTYP] < 8 && (pl_eth_ignore >> buf[PL_O_MTYP]) & 1) {
+			pl_eth_stats.rx_ignored++;      /* a message type this role does not use */
+			drop = 1;
 		}
+		if (!drop && n > head)
+			slot_read_from(buf, slot, head, n);
+		ethmac_sram_writer_ev_pending_write(1);
+		pl_eth_stats.rx_dropped_hw = ethmac_sram_writer_errors_read() - hw_errors0;
+		if (drop)
+			continue;
 		/* a frame longer than our buffer is reported with its true length (oversized) */
 		return len;
 	}
@@ -79,13 +123,14 @@ int pl_eth_send(const uint8_t *frame, int len)
 			return -1;
 		}
 	}
-	volatile uint8_t *dst = SLOT(ETHMAC_RX_SLOTS + txslot);
-	for (int i = 0; i < len; i++)
-		dst[i] = frame[i];
-	for (int i = len; i < PL_MIN_FRAME; i++)
-		dst[i] = 0;
-	if (len < PL_MIN_FRAME)
+	if (len < PL_MIN_FRAME) {
+		static uint8_t padded[PL_MIN_FRAME];
+		memset(padded, 0, sizeof(padded));
+		memcpy(padded, frame, len);
+		frame = padded;
 		len = PL_MIN_FRAME;
+	}
+	slot_write(ETHMAC_RX_SLOTS + txslot, frame, len);
 	ethmac_sram_reader_slot_write(txslot);
 	ethmac_sram_reader_length_write(len);
 	ethmac_sram_reader_start_write(1);

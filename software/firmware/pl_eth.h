@@ -4,9 +4,12 @@
 #include <stdint.h>
 
 struct pl_eth_stats {
-	uint32_t rx, tx, rx_foreign, rx_not_for_us, rx_dropped_hw, tx_busy;
+	uint32_t rx, tx, rx_foreign, rx_not_for_us, rx_dropped_hw, tx_busy, rx_ignored;
 };
 extern struct pl_eth_stats pl_eth_stats;
+/* One bit per MessageType: frames of those types are dropped by pl_eth_recv after reading
+ * only their header (e.g. a CN does not need the other CNs' PRes). */
+extern uint8_t pl_eth_ignore;
 extern uint8_t pl_mac[6];
 
 void pl_eth_init(const uint8_t mac[6]);

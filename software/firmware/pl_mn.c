@@ -5,6 +5,7 @@
 #include <generated/csr.h>
 #ifdef CSR_ETHMAC_BASE
 #include <string.h>
+#include <generated/soc.h>
 
 #include "pl.h"
 #include "pl_eth.h"
@@ -12,6 +13,9 @@
 
 struct mn mn;
 static uint8_t tx[200];
+#ifdef CSR_PL_ISO_BASE
+static void iso_stop(void);
+#endif
 static unsigned int rr;               /* round-robin start for the async slot */
 static struct mn_cn *awaiting;        /* CN whose PRes we wait for (inside a cycle) */
 
@@ -48,7 +52,7 @@ static void cn_reset(struct mn_cn *c)
 	set_step(c, CN_IDENT);
 }
 
-int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns)
+int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns, uint32_t response_ns)
 {
 	memset(&pl, 0, sizeof(pl));
 	memset(&mn, 0, sizeof(mn));
@@ -56,7 +60,9 @@ int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns)
 	pl.node_id = PL_NODE_MN;
 	uint8_t mac[6] = {0x02, 0x52, 0x42, 0x59, 0x00, PL_NODE_MN};
 	pl_eth_init(mac);
+	pl_eth_ignore = 0;
 	mn.cycle_us = cycle_us;
+	mn.response_ns = response_ns;
 	mn.pres_timeout_us = cycle_us / 2 / (ncns ? ncns : 1);
 	mn.threshold = 24;                 /* three consecutive misses */
 	mn.ncns = ncns;
@@ -75,6 +81,15 @@ int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns)
 	timer0_reload_write(pl_us_to_cycles(cycle_us));
 	timer0_ev_pending_write(1);
 	timer0_en_write(1);
+#ifdef CSR_PL_ISO_BASE
+	/* the gateware cycle starts with the isochronous phase (PreOp2), see mn_tick */
+	iso_stop();
+	pl_iso_cycle_ticks_write(pl_us_to_cycles(cycle_us));
+	/* PRes timeout from the PReq's end: the planned response beyond one IFG + the PRes */
+	uint32_t tmo = (response_ns + pl_wire_ns(24 + PRES_PAYLOAD)) / 20 + 250;
+	pl_iso_pres_timeout_ticks_write(tmo > 0xFFFF ? 0xFFFF : tmo);
+	pl_iso_threshold_write(mn.threshold);
+#endif
 	return 0;
 }
 
@@ -230,7 +245,16 @@ static int async_for(struct mn_cn *c, uint8_t *svid, int *own)
 	return 0;
 }
 
-static void send_soa(void)
+/* The async slot of one cycle: whom the SoA invites (svid/target), or the MN itself (own:
+ * > 0 an NMT command, -1 the next SDO client frame, -2 a resend). Planned before the SoA
+ * goes out, the MN's own frame is sent right after it (send_own). */
+static struct {
+	struct mn_cn *sel;
+	int own;
+	uint8_t svid, target;
+} plan;
+
+static void plan_async(void)
 {
 	uint8_t svid = SV_NONE, target = 0;
 	int own = 0;
@@ -251,25 +275,41 @@ static void send_soa(void)
 		svid = SV_UNSPEC;             /* the MN invites itself */
 		target = PL_NODE_MN;
 	}
-	memset(tx, 0, 60);
-	pl_eth_header(tx, PL_MAC_SOA, MT_SOA, PL_NODE_BCAST, PL_NODE_MN);
-	tx[17] = pl.nmt;
-	tx[20] = svid;
-	tx[21] = target;
-	tx[22] = PL_EPL_VERSION;
-	pl_eth_send(tx, 60);
-	if (sel && own > 0) {
-		send_nmt(sel, own);
-	} else if (sel && own == -2) {
+	plan.sel = sel;
+	plan.own = own;
+	plan.svid = svid;
+	plan.target = target;
+}
+
+static void send_own(void)
+{
+	struct mn_cn *sel = plan.sel;
+	if (sel && plan.own > 0) {
+		send_nmt(sel, plan.own);
+	} else if (sel && plan.own == -2) {
 		sel->sdo_resent++;
 		pl.cnt.sdo_resent++;
 		memcpy(tx, sel->sdo_last, sel->sdo_last_len);
 		pl_eth_send(tx, sel->sdo_last_len);
-	} else if (sel && own < 0) {
+	} else if (sel && plan.own < 0) {
 		int n = sdo_client_frame(sel);
 		if (n)
 			pl_eth_send(tx, n);
 	}
+	plan.sel = 0;
+}
+
+static void send_soa(void)
+{
+	plan_async();
+	memset(tx, 0, 60);
+	pl_eth_header(tx, PL_MAC_SOA, MT_SOA, PL_NODE_BCAST, PL_NODE_MN);
+	tx[17] = pl.nmt;
+	tx[20] = plan.svid;
+	tx[21] = plan.target;
+	tx[22] = PL_EPL_VERSION;
+	pl_eth_send(tx, 60);
+	send_own();
 }
 
 static void send_soc(void)
@@ -314,11 +354,10 @@ static void lost(struct mn_cn *c, const char *why)
 	cn_reset(c);
 }
 
-static void on_pres(struct mn_cn *c, const uint8_t *f)
+/* A good PRes of CN c with NMT state nmt: threshold counter and boot steps. */
+static void pres_seen(struct mn_cn *c, uint8_t nmt)
 {
-	c->nmt = f[17];
-	int n = rd16(f + 22);
-	memcpy(c->pres, f + 24, n < PRES_PAYLOAD ? n : PRES_PAYLOAD);
+	c->nmt = nmt;
 	if (c->thr)
 		c->thr--;
 	c->pres_ok++;
@@ -332,6 +371,24 @@ static void on_pres(struct mn_cn *c, const uint8_t *f)
 		pl_log("CN %u OPERATIONAL", c->id);
 	}
 }
+
+static void on_pres(struct mn_cn *c, const uint8_t *f)
+{
+	int n = rd16(f + 22);
+	memcpy(c->pres, f + 24, n < PRES_PAYLOAD ? n : PRES_PAYLOAD);
+	pres_seen(c, f[17]);
+}
+
+/* A PRes that did not come: threshold counter +8, lost at the threshold. */
+static void pres_missed(struct mn_cn *c)
+{
+	c->pres_miss++;
+	c->thr += 8;
+	if (c->thr >= mn.threshold)
+		lost(c, "PRes timeout");
+}
+
+static void update_mn_state(void);
 
 static void run_cycle(void)
 {
@@ -354,10 +411,7 @@ static void run_cycle(void)
 			}
 			if (awaiting) {
 				awaiting = 0;
-				c->pres_miss++;
-				c->thr += 8;
-				if (c->thr >= mn.threshold)
-					lost(c, "PRes timeout");
+				pres_missed(c);
 			} else {
 				uint32_t us = pl_cycles_to_us(pl_now() - sent);
 				if (us < c->lat_min_us || !c->lat_min_us) c->lat_min_us = us;
@@ -367,11 +421,21 @@ static void run_cycle(void)
 		}
 	}
 	send_soa();
-	/* MN state follows its CNs: PreOp2 once every configured CN answered IdentRequest (or
-	 * after 20 cycles), Operational once every CN that is in the cycle is operational */
+	update_mn_state();
+	uint32_t busy = pl_cycles_to_us(pl_now() - t0);
+	if (busy > mn.st.busy_max_us)
+		mn.st.busy_max_us = busy;
+	if (timer0_ev_pending_read() & 1)
+		mn.st.overruns++;   /* the next cycle is already due: this one ran too long */
+}
+
+/* MN state follows its CNs: PreOp2 once every configured CN answered IdentRequest (or after
+ * 20 cycles), Operational once every CN that is in the cycle is operational. */
+static void update_mn_state(void)
+{
 	int identified = 0, oper = 0, iso = 0;
 	for (int i = 0; i < mn.ncns; i++) {
-		identified += mn.cn[i].step > CN_IDENT;
+		identified += mn.cn[i].step > CN_IDENT && mn.cn[i].step != CN_REFUSED;
 		iso += mn.cn[i].in_iso;
 		oper += mn.cn[i].step == CN_OPERATIONAL;
 	}
@@ -385,11 +449,6 @@ static void run_cycle(void)
 	}
 	if (!mn.st.boot_done && oper == mn.ncns)
 		mn.st.boot_done = pl_now();
-	uint32_t busy = pl_cycles_to_us(pl_now() - t0);
-	if (busy > mn.st.busy_max_us)
-		mn.st.busy_max_us = busy;
-	if (timer0_ev_pending_read() & 1)
-		mn.st.overruns++;   /* the next cycle is already due: this one ran too long */
 }
 
 void mn_frame(const uint8_t *f, int len)
@@ -397,6 +456,8 @@ void mn_frame(const uint8_t *f, int len)
 	uint8_t mt = f[PL_O_MTYP], src = f[PL_O_SRC];
 	struct mn_cn *c = mn_find(src);
 	if (mt == MT_PRES) {
+		if (mn.hw_soc)
+			return;               /* the engine collects PRes (its registers, iso_tick) */
 		if (c && c == awaiting) {
 			awaiting = 0;
 			on_pres(c, f);
@@ -416,7 +477,13 @@ void mn_frame(const uint8_t *f, int len)
 		if (len < 64) { pl.cnt.truncated++; return; }
 		memcpy(c->mac, f + 6, 6);
 		c->nmt = f[20];
-		if (c->step == CN_IDENT) {
+		c->response_ns = rd32(f + 34);
+		if (c->step == CN_IDENT && c->response_ns > mn.response_ns) {
+			/* it cannot answer within what this cycle was planned with (pl mn -r) */
+			pl_log("CN %u refused: ResponseTime %u ns > %u ns", c->id,
+			       (unsigned)c->response_ns, (unsigned)mn.response_ns);
+			set_step(c, CN_REFUSED);
+		} else if (c->step == CN_IDENT) {
 			pl_log("CN %u identified (%s)", c->id, pl_state_name(c->nmt));
 			set_step(c, CN_STATUS);
 		}
@@ -443,8 +510,152 @@ void mn_frame(const uint8_t *f, int len)
 	}
 }
 
+#ifdef CSR_PL_ISO_BASE
+/* The isochronous phase in gateware (cores/powerlink/mn_iso.py, registers pl_iso): SoC on the
+ * clock grid, PReq per slot (slot i = mn.cn[i]) with the setpoints written here, PRes
+ * collected into pres<i>/feedback<i>, SoA with the service planned here.  The firmware runs
+ * once per cycle when soa_count moves: it sends its own async frame if the SoA announced
+ * one, takes the PRes results (boot steps, threshold counters), and plans the next cycle. */
+#include <roboy/pl_iso_regs.h>
+#define IADDR(REG, i) (CSR_PL_ISO_##REG##0_ADDR + (i) * PL_ISO_##REG##_STRIDE)
+#define IFIELD(v, REG, F) (((v) >> PL_ISO_##REG##_##F##_OFFSET) & ((1u << PL_ISO_##REG##_##F##_SIZE) - 1))
+#define SP_WORDS (PREQ_PAYLOAD / 4)
+#define FB_WORDS (PRES_PAYLOAD / 4)
+
+static uint32_t iso_soa, iso_ok[MN_MAX_CNS], iso_miss[MN_MAX_CNS];
+static uint32_t iso_soc_minus_soa;     /* cycles - soa_count between cycles (a stopped run
+					* can leave a SoC without its SoA) */
+
+static void iso_stop(void)
+{
+	pl_iso_ctrl_write(0);
+	mn.hw_soc = 0;
+	pl_eth_ignore = 0;
+}
+
+static void iso_ctrl(int run)
+{
+	pl_iso_ctrl_write((uint32_t)run << CSR_PL_ISO_CTRL_RUN_OFFSET |
+			  (uint32_t)plan.svid << CSR_PL_ISO_CTRL_SOA_SVID_OFFSET |
+			  (uint32_t)plan.target << CSR_PL_ISO_CTRL_SOA_TARGET_OFFSET |
+			  (uint32_t)pl.nmt << CSR_PL_ISO_CTRL_MN_NMT_OFFSET);
+}
+
+/* Slots and PReq payloads for the next cycle (payload byte 4k = bits 7:0 of word k). */
+static void iso_slots(void)
+{
+	for (int i = 0; i < mn.ncns; i++) {
+		struct mn_cn *c = &mn.cn[i];
+		int rd = pl.nmt == ST_OPERATIONAL && c->step == CN_OPERATIONAL;
+		csr_write_simple((uint32_t)c->id << PL_ISO_SLOT_NODE_ID_OFFSET |
+				 (uint32_t)c->in_iso << PL_ISO_SLOT_ENABLE_OFFSET |
+				 (uint32_t)rd << PL_ISO_SLOT_RD_OFFSET, IADDR(SLOT, i));
+		uint8_t p[PREQ_PAYLOAD];
+		for (int m = 0; m < PL_MOTORS; m++) {
+			wr32(p + m * PREQ_MOTOR_BYTES, c->setpoint[m]);
+			p[m * PREQ_MOTOR_BYTES + 4] = c->mode[m];
+		}
+		unsigned long w0 = CSR_PL_ISO_SETPOINTS0_W0_ADDR + 4 * SP_WORDS * i;
+		for (int k = 0; k < SP_WORDS; k++)
+			csr_write_simple(rd32(p + 4 * k), w0 + 4 * k);
+	}
+}
+
+/* Last PRes payload of slot i into c->pres (for `pl motors`). */
+void mn_iso_feedback(int i)
+{
+	unsigned long w0 = CSR_PL_ISO_FEEDBACK0_W0_ADDR + 4 * FB_WORDS * i;
+	for (int k = 0; k < FB_WORDS; k++)
+		wr32(mn.cn[i].pres + 4 * k, csr_read_simple(w0 + 4 * k));
+}
+
+/* PRes results of the cycle just ended, from the counters' differences. */
+static void iso_results(void)
+{
+	for (int i = 0; i < mn.ncns; i++) {
+		struct mn_cn *c = &mn.cn[i];
+		uint32_t ok = csr_read_simple(IADDR(PRES_OK, i));
+		uint32_t miss = csr_read_simple(IADDR(PRES_MISS, i));
+		uint32_t dok = ok - iso_ok[i], dmiss = miss - iso_miss[i];
+		iso_ok[i] = ok;
+		iso_miss[i] = miss;
+		if (!c->in_iso)
+			continue;
+		if (dok) {
+			/* low word of the 33-bit pres<i>: nmt, flags, rs, thr */
+			uint32_t pr = csr_read_simple(IADDR(PRES, i) + 4);
+			uint32_t lat = csr_read_simple(IADDR(LAT, i));
+			c->lat_clk = IFIELD(lat, LAT, LAST);
+			if (c->lat_clk > c->lat_max_clk)
+				c->lat_max_clk = c->lat_clk;
+			while (dok-- && c->in_iso)
+				pres_seen(c, IFIELD(pr, PRES, NMT));
+		}
+		while (dmiss-- && c->in_iso)
+			pres_missed(c);
+	}
+}
+
+static void iso_start(void)
+{
+	timer0_en_write(0);
+	for (int i = 0; i < mn.ncns; i++) {
+		iso_ok[i] = csr_read_simple(IADDR(PRES_OK, i));
+		iso_miss[i] = csr_read_simple(IADDR(PRES_MISS, i));
+	}
+	iso_soa = pl_iso_soa_count_read();
+	iso_soc_minus_soa = pl_iso_cycles_read() - iso_soa;
+	iso_slots();
+	plan_async();
+	iso_ctrl(1);
+	mn.hw_soc = 1;
+	pl_eth_ignore = 1 << MT_PRES;      /* the engine collects them */
+}
+
+static void iso_tick(void)
+{
+	if (!mn.hw_soc) {
+		iso_start();
+		return;
+	}
+	uint32_t n = pl_iso_soa_count_read();
+	if (n == iso_soa)
+		return;
+	if (n - iso_soa > 1)
+		mn.st.overruns += n - iso_soa - 1;   /* cycles the firmware did not follow */
+	iso_soa = n;
+	uint64_t t0 = pl_now();
+	/* the MN's async frame the SoA just announced, if it still fits before the next SoC:
+	 * a firmware held up (console output) must not send into the isochronous phase, where
+	 * the gateware's frames win and its frame would be lost; it is planned again instead */
+	uint64_t deadline = pl_iso_soc_ts_read() + pl_iso_cycle_ticks_read() -
+			    pl_wire_ns(PL_ASYNC_MTU) / (1000000000 / CONFIG_CLOCK_FREQUENCY);
+	if (pl_iso_cycles_read() - n == iso_soc_minus_soa && pl_now() < deadline) {
+		send_own();
+	} else if (plan.sel) {
+		mn.st.async_late++;
+		plan.sel = 0;
+	}
+	mn.st.cycles++;
+	iso_results();
+	update_mn_state();
+	iso_slots();
+	plan_async();
+	iso_ctrl(1);
+	uint32_t busy = pl_cycles_to_us(pl_now() - t0);
+	if (busy > mn.st.busy_max_us)
+		mn.st.busy_max_us = busy;
+}
+#endif
+
 void mn_tick(void)
 {
+#ifdef CSR_PL_ISO_BASE
+	if (pl.nmt != ST_PREOP1) {
+		iso_tick();
+		return;
+	}
+#endif
 	if (!(timer0_ev_pending_read() & 1))
 		return;
 	timer0_ev_pending_write(1);

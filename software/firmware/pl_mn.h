@@ -6,13 +6,16 @@
 
 #define MN_MAX_CNS 8
 
-enum cn_step { CN_IDENT, CN_STATUS, CN_SDO, CN_ENABLE_RTO, CN_START, CN_OPERATIONAL };
+enum cn_step { CN_IDENT, CN_STATUS, CN_SDO, CN_ENABLE_RTO, CN_START, CN_OPERATIONAL,
+	       CN_REFUSED };
 
 struct mn_cn {
 	uint8_t id, step, nmt, in_iso, mac[6];
 	uint16_t thr;                        /* loss threshold counter (+8 miss, -1 ok) */
 	uint32_t boots, losses, pres_ok, pres_miss, step_cycle;
+	uint32_t response_ns;                /* its IdentResponse ResponseTime */
 	uint32_t lat_min_us, lat_max_us;
+	uint32_t lat_clk, lat_max_clk;       /* gateware engine: PReq end -> PRes start, clocks */
 	uint64_t lat_sum_us;
 	int32_t setpoint[PL_MOTORS];
 	uint8_t mode[PL_MOTORS];
@@ -27,7 +30,7 @@ struct mn_cn {
 };
 
 struct mn_stats {
-	uint32_t cycles, periods, overruns, late_pres, unexpected;
+	uint32_t cycles, periods, overruns, late_pres, unexpected, async_late;
 	uint32_t period_min_us, period_max_us, busy_max_us;
 	uint64_t period_sum_us;
 	uint64_t last_soc, boot_start, boot_done;
@@ -35,6 +38,8 @@ struct mn_stats {
 
 struct mn {
 	uint32_t cycle_us, pres_timeout_us, threshold;
+	uint32_t response_ns;                /* PReq -> PRes the cycle was planned with */
+	int hw_soc;                          /* 1: the gateware runs the isochronous phase */
 	int ncns;
 	struct mn_cn cn[MN_MAX_CNS];
 	struct mn_stats st;
@@ -47,4 +52,5 @@ struct mn_cn *mn_find(uint8_t id);
 int mn_sdo_start(struct mn_cn *c, int write, uint16_t index, uint8_t sub, uint32_t value,
 		 int size);
 int mn_sdo_busy(const struct mn_cn *c);
+void mn_iso_feedback(int i);            /* gateware engine: slot i's PRes payload -> pres */
 #endif

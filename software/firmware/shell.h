@@ -3,7 +3,7 @@
 #define SHELL_H
 
 #define SHELL_PROMPT "roboy> "
-#define SHELL_MAX_ARGS 8
+#define SHELL_MAX_ARGS 16
 
 struct shell_cmd {
 	const char *name;

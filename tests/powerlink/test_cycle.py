@@ -26,10 +26,11 @@ def test_boot_to_operational(plnet):
     assert "NOT_ACTIVE" in cn1.cmd("pl node 1 30000")
     wait_for("CN 1 BASIC_ETHERNET", lambda: state_of(cn1) == "BASIC_ETHERNET", 60)
     assert "NOT_ACTIVE" in cn2.cmd("pl node 2")
-    # 0x1006 check: SoC 6.72 + 2 x (PReq 8.64 + firmware response 1000 + PRes 15.36) + SoA
-    # 6.72 + async MTU 123.04 us = 2184.48 us, so 2184 is refused and nothing starts
-    out = mn.cmd("pl mn 2184 1 2")
-    assert "error: cycle 2184 us (0x1006) too short for 2 CNs: needs >= 2185 us" in out, out
+    # 0x1006 check: SoC 6.72 + 2 x (PReq 8.64 + firmware response 1000 - the IFG 0.96 in the
+    # PReq's time + PRes 15.36) + SoA 6.72 + async MTU 123.04 us = 2182.56 us (the same
+    # figure as cores.powerlink.frames.min_cycle_us): 2182 is refused and nothing starts
+    out = mn.cmd("pl mn 2182 1 2")
+    assert "error: cycle 2182 us (0x1006) too short for 2 CNs: needs >= 2183 us" in out, out
     assert "role: none" in mn.cmd("pl status")
     out = mn.cmd(f"pl mn {CYCLE_US} 1 2")
     assert "role: MN" in out
@@ -128,8 +129,8 @@ def test_bad_frames_rejected_and_counted(plnet):
         _frame(bytes.fromhex("01111e000004"), 0x06, 1, 240, b"\x04\x77"),
         # SDO "connection valid" without an init handshake: sequence error
         _frame(bytes.fromhex("01111e000004"), 0x06, 1, 0xEE, b"\x05\x0a\x0a"),
-        # a PRes of CN 1 whose size field exceeds the frame (multicast: the MN and both CNs
-        # see it, so CN 1 counts a third truncated frame)
+        # a PRes of CN 1 whose size field exceeds the frame (multicast: the MN counts it as
+        # truncated; the CNs drop every PRes after its header: `ignored`, not examined)
         _frame(bytes.fromhex("01111e000002"), 0x04, 255, 1, b"\xfd\0\0\0\0" +
                struct.pack("<H", 1400)),
     ]
@@ -139,7 +140,7 @@ def test_bad_frames_rejected_and_counted(plnet):
         for f in frames:
             s.send(f)
             time.sleep(0.5)
-    want = {"truncated": 3, "oversized": 1, "bad_mtyp": 2, "nmt_rejected": 1,
+    want = {"truncated": 2, "oversized": 1, "bad_mtyp": 2, "nmt_rejected": 1,
             "sdo_seq_errors": 1}
 
     seen = {}

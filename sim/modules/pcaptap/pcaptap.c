@@ -2,6 +2,7 @@
  * sys_clk, LSB first) into a pcap file with nanosecond timestamps taken from the clock count,
  * so frame timing in the file is exact to the cycle.  Frames are written as received,
  * FCS included: readers check it (Python with zlib, tshark with eth.assume_fcs).
+ * A frame's timestamp is the clock of its first preamble di-bit (carrier rise).
  * Args: {"file": "capture.pcap", "clk_hz": "50000000"}.  Pads: crs_dv, rxd.
  */
 #include <stdint.h>
@@ -85,7 +86,10 @@ static int pcaptap_tick(void *sess, uint64_t t) {
   int dv = *s->crs_dv & 1, d = *s->rxd & 3;
   switch (s->state) {
   case IDLE:
-    if (dv) s->state = PREAMBLE;
+    if (dv) {
+      s->state = PREAMBLE;
+      s->start = s->cycles;
+    }
     break;
   case PREAMBLE:                                  /* 01 01 ... 01 11 = 0x55 x 7, 0xD5 */
     if (!dv) s->state = IDLE;
@@ -93,7 +97,6 @@ static int pcaptap_tick(void *sess, uint64_t t) {
       s->state = DATA;
       s->nd = s->len = 0;
       s->byte = 0;
-      s->start = s->cycles;
     }
     break;
   case DATA:

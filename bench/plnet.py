@@ -1,0 +1,137 @@
+"""POWERLINK in the full SoC, cycle-accurate: prints ``BENCH <name> <value> <unit>`` lines.
+
+The plnet model (targets/plnet.py): the MN SoC (firmware NMT/SDO/async, gateware engine for
+SoC/PReq/PRes/SoA) and 5 CN SoCs (firmware NMT, gateware PRes from MyoControl) and a hub in
+one Verilator model with one clock; every frame is in capture.pcap with its clock.
+
+- powerlink.soc_cycle_us[cns=N]: shortest tried cycle at which, over CYCLES cycles after
+  all N CNs are OPERATIONAL, every PReq got its PRes, the SoC period never moved and the
+  MN firmware followed every cycle (no overrun); also as a ratio to the wire limit
+  (cores.powerlink.frames.min_cycle_us with the CN's 1 us response and one async MTU)
+- powerlink.soc_jitter_ns[cns=N]: SoC period max - min in the capture at that cycle
+- powerlink.soc_preq_to_pres_us: PReq end -> PRes start at the hub tap
+- powerlink.soc_boot_to_operational_ms[cns=5]: `pl mn` to all CNs OPERATIONAL (sim time)
+- powerlink.plnet_clocks_per_s: simulation speed of the 6-SoC model
+
+Usage: .venv/bin/python bench/plnet.py   (builds build/plnet-bench the first time, ~5 min)
+"""
+import os
+import re
+import subprocess
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+from cores.powerlink import frames as plf  # noqa: E402
+from cores.powerlink.pcap import read_pcap  # noqa: E402
+from soc.console import Console  # noqa: E402
+from targets import plnet  # noqa: E402
+
+BUILD = os.path.join(ROOT, "build", "plnet-bench")
+PORT = 2480
+N = 5
+CYCLES = 40
+TRIES_US = (400, 300, 270, 260)
+
+
+def bench(name, value, unit):
+    print(f"BENCH {name} {value:.4g} {unit}", flush=True)
+
+
+def kv(text):
+    return dict(re.findall(r"(\w+)=(\S+)", text))
+
+
+def nodes(mn):
+    return {int(m.group(1)): kv(m.group(2))
+            for m in re.finditer(r"^cn (\d+): (.*)$", mn.command("pl nodes"), re.M)}
+
+
+def wait(what, fn, timeout):
+    t = time.time() + timeout
+    while time.time() < t:
+        v = fn()
+        if v:
+            return v
+        time.sleep(1)
+    raise RuntimeError(f"timeout waiting for {what}")
+
+
+def trial(mn, pcap, cycle_us, cns):
+    """Boot `cns` at cycle_us; returns (ok, jitter_ns, boot_ms, gaps) over CYCLES cycles."""
+    ids = " ".join(map(str, range(1, cns + 1)))
+    out = mn.command(f"pl mn {cycle_us} -r 1000 {ids}")
+    if "error" in out:
+        return False, None, None, None
+    wait("CNs OPERATIONAL", lambda: all(nodes(mn).get(k, {}).get("state") == "OPERATIONAL"
+                                        for k in range(1, cns + 1)), 600)
+    boot_ms = int(kv(mn.command("pl stats"))["boot_to_operational_us"]) / 1000
+    before = {k: v for k, v in nodes(mn).items()}
+    ov0 = int(kv(mn.command("pl stats"))["overruns"])
+    n0 = len(read_pcap(pcap))
+
+    def socs():
+        return sum(1 for f in read_pcap(pcap)[n0:] if f.data[14] == plf.MT_SOC)
+    wait("cycles", lambda: socs() >= CYCLES, 900)       # console quiet meanwhile
+    fr = read_pcap(pcap)[n0:]
+    after = nodes(mn)
+    st = kv(mn.command("pl stats"))
+    soc = [f.start for f in fr if f.data[14] == plf.MT_SOC]
+    periods = [b - a for a, b in zip(soc, soc[1:])]
+    jitter_ns = (max(periods) - min(periods)) * 20
+    missed = sum(int(after[k]["pres_miss"]) - int(before[k]["pres_miss"])
+                 for k in range(1, cns + 1))
+    gaps = [b.start - a.end for a, b in zip(fr, fr[1:])
+            if a.data[14] == plf.MT_PREQ and b.data[14] == plf.MT_PRES]
+    ok = missed == 0 and jitter_ns == 0 and int(st["overruns"]) == ov0 and \
+        set(periods) == {cycle_us * 50}
+    return ok, jitter_ns, boot_ms, gaps
+
+
+def main():
+    t0 = time.time()
+    plnet.build(BUILD, n_cns=N, port=PORT, log=lambda m: print(m, file=sys.stderr))
+    print(f"[bench] plnet build {time.time() - t0:.0f} s", file=sys.stderr)
+    log = open(os.path.join(BUILD, "vsim.log"), "w")
+    p = plnet.run(BUILD, port=PORT, stdout=log, stderr=subprocess.STDOUT)
+    pcap = os.path.join(BUILD, "gateware", "capture.pcap")
+    try:
+        time.sleep(0.5)
+        mn = Console(f"socket://127.0.0.1:{PORT}", timeout=120)
+        mn.wait_prompt(120)
+        w0, c0 = time.time(), 0
+        for cns in (1, 3, 5):
+            best, best_jitter, gaps_best = None, None, None
+            for cyc in TRIES_US:
+                ok, jitter, boot_ms, gaps = trial(mn, pcap, cyc, cns)
+                print(f"[bench] cns={cns} cycle={cyc} us: {'stable' if ok else 'NOT stable'} "
+                      f"jitter={jitter} ns boot={boot_ms} ms", file=sys.stderr)
+                if cns == N and cyc == TRIES_US[0]:
+                    bench(f"powerlink.soc_boot_to_operational_ms[cns={cns},cycle_us={cyc}]",
+                          boot_ms, "ms")
+                if not ok:
+                    break
+                best, best_jitter, gaps_best = cyc, jitter, gaps
+            if best is None:
+                print(f"[bench] cns={cns}: no tried cycle was stable", file=sys.stderr)
+                continue
+            limit = plf.min_cycle_us(cns, pres_latency_ns=1000, hub_delay_ns=0,
+                                     async_bytes=1514)
+            bench(f"powerlink.soc_cycle_us[cns={cns}]", best, "us")
+            bench(f"powerlink.soc_cycle_wire_ratio[cns={cns}]", best / limit, "ratio")
+            bench(f"powerlink.soc_jitter_ns[cns={cns}]", best_jitter, "ns")
+            if cns == N and gaps_best:
+                bench("powerlink.soc_preq_to_pres_us[at=tap]", max(gaps_best) * 0.02, "us")
+        frames_all = read_pcap(pcap)
+        c0 = frames_all[-1].start if frames_all else 0
+        bench("powerlink.plnet_clocks_per_s", c0 / (time.time() - w0), "clocks/s")
+    finally:
+        p.kill()
+        p.wait()
+        log.close()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,90 @@
+"""POWERLINK in the SoC: the PDO mapping between the CN assist and MyoControl, in gateware.
+
+The CN assist (cores/powerlink/assist.py) answers each PReq with a PRes without the CPU; this
+module is what makes that PRes carry MyoControl's measurements and what makes the PReq's
+setpoints reach MyoControl within the same cycle, also without the CPU:
+
+* setpoints: while the assist reports ``setpoints_valid`` (a PReq arrived since the firmware
+  enabled it), MyoControl sees ``setpoint<m>`` and ``ctrl<m>.mode/.enable`` from the PReq
+  instead of its CSRs (the other ctrl fields, e.g. the deadband, stay the CPU's).  PDO mode
+  0..3 is MyoControl's mode (position, velocity, displacement, PWM); any other value disables
+  the motor, as the firmware mapping in software/firmware/pl_cn.c does.
+* feedback: the PRes motor record (position i32, velocity, displacement, current i16, status
+  u16) from MyoControl's read-only registers; status = bit 0 enabled, 1 board absent, 2
+  watchdog safe state, 3 output saturated, 4..5 mode (the firmware's encoding).
+"""
+from migen import Cat, Constant, Mux
+
+from cores.powerlink import frames
+from cores.powerlink.pdo import PReqMotor, PResMotor
+
+__all__ = ["pdo_overrides", "pdo_feedback", "RMII_LINK"]
+
+# A MAC <-> PHY RMII pin set inside the SoC (migen Record layout).
+RMII_LINK = [("tx_en", 1), ("tx_data", 2), ("crs_dv", 1), ("rx_data", 2)]
+
+_MODE_MAX = 3                          # MyoControl modes 0..3
+_SP = PReqMotor.size                   # 40 bits per motor in the PReq payload
+
+
+def _bits(regmap, reg, field):
+    """(lsb, width) of ``field`` in register ``reg`` of ``regmap``."""
+    for f, lsb in regmap[reg].offsets():
+        if f.name == field:
+            return lsb, f.width
+    raise KeyError(f"{reg}.{field} is not in {regmap.name}'s register map")
+
+
+def _slice(value, regmap, reg, field):
+    lsb, width = _bits(regmap, reg, field)
+    return value[lsb:lsb + width]
+
+
+def pdo_overrides(regmap, setpoints, valid, motors=frames.MOTORS):
+    """AmaranthCore ``overrides`` for MyoControl (``regmap``) from the assist's
+    ``setpoints`` (480-bit PReq payload) while ``valid``."""
+    ov = {}
+    for m in range(motors):
+        rec = setpoints[_SP * m:_SP * (m + 1)]
+        mode = rec[32:40]
+        ov[f"setpoint{m}"] = (valid, rec[:32])
+
+        def ctrl(storage, mode=mode, reg=f"ctrl{m}"):
+            ok = mode <= _MODE_MAX
+            parts, at = [], 0
+            for f, lsb in sorted(regmap[reg].offsets(), key=lambda p: p[1]):
+                assert lsb == at, f"{reg}: fields are not contiguous"
+                cpu = storage[lsb:lsb + f.width]
+                if f.name == "mode":
+                    parts.append(Mux(ok, mode[:f.width], cpu))
+                elif f.name == "enable":
+                    parts.append(ok)
+                else:
+                    parts.append(cpu)
+                at = lsb + f.width
+            return Cat(*parts)
+        ov[f"ctrl{m}"] = (valid, ctrl)
+    return ov
+
+
+def pdo_feedback(myo, regmap, motors=frames.MOTORS):
+    """The 1152-bit PRes payload (``Feedback`` layout) from MyoControl's AmaranthCore
+    ``myo``; motors beyond MyoControl's count read as zero."""
+    recs = []
+    for m in range(frames.MOTORS):
+        if m >= motors:
+            recs.append(Constant(0, PResMotor.size))
+            continue
+        ctrl = myo.rw_values[f"ctrl{m}"]
+        vc, dp, st = (myo.ro_values[f"{r}{m}"] for r in ("vel_cur", "disp_pwm", "status"))
+        status = Cat(_slice(ctrl, regmap, f"ctrl{m}", "enable"),
+                     _slice(st, regmap, f"status{m}", "absent"),
+                     _slice(st, regmap, f"status{m}", "safe"),
+                     _slice(st, regmap, f"status{m}", "saturated"),
+                     _slice(ctrl, regmap, f"ctrl{m}", "mode"), Constant(0, 10))
+        recs.append(Cat(myo.ro_values[f"position{m}"][:32],
+                        _slice(vc, regmap, f"vel_cur{m}", "velocity"),
+                        _slice(dp, regmap, f"disp_pwm{m}", "displacement"),
+                        _slice(vc, regmap, f"vel_cur{m}", "current"),
+                        status))
+    return Cat(*recs)
