@@ -156,12 +156,12 @@ def _cycles_pass(pcap, n):
 
 def test_lost_cn_detected_within_threshold_and_reboots(net):
     mn, cns, pcap = net
-    n0 = len(read_pcap(pcap))
     assert cns[4].command("pl stop") == ""              # CN 4 silent at once (assist off)
     _cycles_pass(pcap, 10)
     assert int(cn_line(mn, 4)["losses"]) == 1
-    fr = read_pcap(pcap)[n0:]
-    # PReqs to CN 4 after its last PRes: threshold 24 / +8 per miss = 3, then it is out
+    fr = read_pcap(pcap)
+    # PReqs to CN 4 after its last PRes (which may be before the stop command returned):
+    # threshold 24 / +8 per miss = 3, then it is out of the cycle
     last = max(i for i, f in enumerate(fr) if _mtyp(f) == plf.MT_PRES and f.data[16] == 4)
     unanswered = [f for f in fr[last:] if _mtyp(f) == plf.MT_PREQ and f.data[15] == 4]
     assert len(unanswered) == 3, len(unanswered)
