@@ -20,7 +20,6 @@ import json
 import os
 import shutil
 import subprocess
-import sys
 import time
 
 from litex.build.generic_platform import Pins, Subsignal
@@ -39,7 +38,7 @@ from cores.powerlink.pdo import PReqMotor, PResMotor
 from soc.base import SYS_CLK_HZ, RoboySoC, add_firmware
 from soc.powerlink import RMII_LINK, pdo_feedback, pdo_overrides
 from soc.quiet import build_log
-from targets.sim import SIM_MODULES, _source_hash, add_virtual_myocontrol
+from targets.sim import SIM_MODULES, add_virtual_myocontrol, compile_model
 
 __all__ = ["build", "run", "MAX_CNS", "HUB_DELAY"]
 
@@ -222,19 +221,7 @@ def build(out_dir, n_cns=5, assist=True, port=2400, max_cycles=0, log=print, ver
         shutil.copy(path, gw)
     with open(os.path.join(out_dir, "roboy_build.json"), "w") as f:
         json.dump({"target": "plnet", "n_cns": n_cns, "assist": assist}, f)
-    stamp = os.path.join(gw, "obj_dir", ".roboy-src-hash")
-    digest = _source_hash(gw)
-    if os.path.exists(os.path.join(gw, "obj_dir", "Vsim")) and os.path.exists(stamp) \
-            and open(stamp).read() == digest:
-        log("[plnet] Verilator model up to date, reusing obj_dir/Vsim")
-    else:
-        log(f"[plnet] compiling the Verilator model ({n_cns + 1} SoCs; a few minutes)")
-        r = subprocess.run(["bash", "build_sim.sh"], cwd=gw, capture_output=True, text=True)
-        if r.returncode != 0:
-            sys.stderr.write(r.stdout[-4000:] + r.stderr[-4000:])
-            raise RuntimeError(f"Verilator build failed (see {gw}/build_sim.sh)")
-        with open(stamp, "w") as f:
-            f.write(digest)
+    compile_model(gw, log, "[plnet]", f"{n_cns + 1} SoCs; a few minutes")
     log(f"[plnet] build done in {time.time() - t0:.1f} s")
     return net
 

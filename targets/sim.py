@@ -153,6 +153,24 @@ def _source_hash(gw):
     return h.hexdigest()
 
 
+def compile_model(gw, log, tag, duration):
+    """Compiles the Verilator model in gateware folder ``gw`` unless obj_dir/Vsim was built
+    from the same sources (hash stamp); ``tag``/``duration`` are for the progress line."""
+    stamp = os.path.join(gw, "obj_dir", ".roboy-src-hash")
+    digest = _source_hash(gw)
+    if os.path.exists(os.path.join(gw, "obj_dir", "Vsim")) and os.path.exists(stamp) \
+            and open(stamp).read() == digest:
+        log(f"{tag} Verilator model up to date, reusing obj_dir/Vsim")
+        return
+    log(f"{tag} compiling the Verilator model ({duration})")
+    r = subprocess.run(["bash", "build_sim.sh"], cwd=gw, capture_output=True, text=True)
+    if r.returncode != 0:
+        sys.stderr.write(r.stdout[-4000:] + r.stderr[-4000:])
+        raise RuntimeError(f"Verilator build failed (see {gw}/build_sim.sh)")
+    with open(stamp, "w") as f:
+        f.write(digest)
+
+
 def write_lighthouse_scene(out_dir, sensors, duration_s=0.5):
     """The virtual lighthouse pair's light for ``sensors`` sensors (sim/lighthouse/vlh.py demo
     scene: two stations, a slowly turning object), played in a loop by lhplayer."""
@@ -196,19 +214,7 @@ def build(out_dir, uart_port=2345, max_cycles=0, log=print, opt_level="O3", verb
         json.dump({"target": "sim", "ethernet": ethernet, "spi_buses": spi_buses,
                    "boards_per_bus": boards_per_bus, "sensors": sensors}, f)
     gw = gateware_dir(out_dir)
-    stamp = os.path.join(gw, "obj_dir", ".roboy-src-hash")
-    digest = _source_hash(gw)
-    if os.path.exists(os.path.join(gw, "obj_dir", "Vsim")) and os.path.exists(stamp) \
-            and open(stamp).read() == digest:
-        log("[sim] Verilator model up to date, reusing obj_dir/Vsim")
-    else:
-        log("[sim] compiling the Verilator model (~1 min)")
-        r = subprocess.run(["bash", "build_sim.sh"], cwd=gw, capture_output=True, text=True)
-        if r.returncode != 0:
-            sys.stderr.write(r.stdout[-4000:] + r.stderr[-4000:])
-            raise RuntimeError(f"Verilator build failed (see {gw}/build_sim.sh)")
-        with open(stamp, "w") as f:
-            f.write(digest)
+    compile_model(gw, log, "[sim]", "~1 min")
     log(f"[sim] build done in {time.time() - t0:.1f} s")
     return soc
 
