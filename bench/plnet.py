@@ -4,17 +4,19 @@ The plnet model (targets/plnet.py): the MN SoC (firmware NMT/SDO/async, gateware
 SoC/PReq/PRes/SoA) and 5 CN SoCs (firmware NMT, gateware PRes from MyoControl) and a hub in
 one Verilator model with one clock; every frame is in capture.pcap with its clock.
 
-- powerlink.soc_cycle_us[cns=N]: shortest tried cycle at which, over CYCLES cycles after
+- powerlink.soc_cycle_us[cns=N]: shortest tried cycle (tries_us) at which, over CYCLES cycles after
   all N CNs are OPERATIONAL, every PReq got its PRes, the SoC period never moved and the
   MN firmware followed every cycle (no overrun); also as a ratio to the wire limit
   (cores.powerlink.frames.min_cycle_us with the CN's 1 us response and one async MTU)
 - powerlink.soc_jitter_ns[cns=N]: SoC period max - min in the capture at that cycle
 - powerlink.soc_preq_to_pres_us: PReq end -> PRes start at the hub tap
-- powerlink.soc_boot_to_operational_ms[cns=5]: `pl mn` to all CNs OPERATIONAL (sim time)
+- powerlink.soc_boot_to_operational_ms[cns=N,cycle_us=C]: `pl mn` to all CNs OPERATIONAL
+  (sim time) at that cycle
 - powerlink.plnet_clocks_per_s: simulation speed of the 6-SoC model
 
 Usage: .venv/bin/python bench/plnet.py   (builds build/plnet-bench the first time, ~5 min)
 """
+import math
 import os
 import re
 import subprocess
@@ -33,7 +35,15 @@ BUILD = os.path.join(ROOT, "build", "plnet-bench")
 PORT = 2480
 N = 5
 CYCLES = 40
-TRIES_US = (400, 300, 270, 260)
+RESPONSE_NS = 1000        # the CN assist's IdentResponse ResponseTime
+
+
+def tries_us(cns):
+    """Cycles tried, shortest first: the firmware's budget (the same formula), 10 % above
+    it, and the thesis' 400 us."""
+    need = math.ceil(plf.min_cycle_us(cns, pres_latency_ns=RESPONSE_NS, hub_delay_ns=0,
+                                      async_bytes=1514))
+    return sorted({need, math.ceil(need * 1.1), 400})
 
 
 def bench(name, value, unit):
@@ -63,7 +73,8 @@ def trial(mn, pcap, cycle_us, cns):
     """Boot `cns` at cycle_us; returns (ok, jitter_ns, boot_ms, gaps) over CYCLES cycles."""
     ids = " ".join(map(str, range(1, cns + 1)))
     out = mn.command(f"pl mn {cycle_us} -r 1000 {ids}")
-    if "error" in out:
+    if re.search(r"^error", out, re.M):           # e.g. refused by the cycle budget
+        print(f"[bench] pl mn {cycle_us}: {out.strip()}", file=sys.stderr)
         return False, None, None, None
     wait("CNs OPERATIONAL", lambda: all(nodes(mn).get(k, {}).get("state") == "OPERATIONAL"
                                         for k in range(1, cns + 1)), 600)
@@ -104,20 +115,19 @@ def main():
         w0, c0 = time.time(), 0
         for cns in (1, 3, 5):
             best, best_jitter, gaps_best = None, None, None
-            for cyc in TRIES_US:
+            for cyc in tries_us(cns):
                 ok, jitter, boot_ms, gaps = trial(mn, pcap, cyc, cns)
                 print(f"[bench] cns={cns} cycle={cyc} us: {'stable' if ok else 'NOT stable'} "
                       f"jitter={jitter} ns boot={boot_ms} ms", file=sys.stderr)
-                if cns == N and cyc == TRIES_US[0]:
+                if ok:
+                    best, best_jitter, gaps_best = cyc, jitter, gaps
                     bench(f"powerlink.soc_boot_to_operational_ms[cns={cns},cycle_us={cyc}]",
                           boot_ms, "ms")
-                if not ok:
                     break
-                best, best_jitter, gaps_best = cyc, jitter, gaps
             if best is None:
                 print(f"[bench] cns={cns}: no tried cycle was stable", file=sys.stderr)
                 continue
-            limit = plf.min_cycle_us(cns, pres_latency_ns=1000, hub_delay_ns=0,
+            limit = plf.min_cycle_us(cns, pres_latency_ns=RESPONSE_NS, hub_delay_ns=0,
                                      async_bytes=1514)
             bench(f"powerlink.soc_cycle_us[cns={cns}]", best, "us")
             bench(f"powerlink.soc_cycle_wire_ratio[cns={cns}]", best / limit, "ratio")

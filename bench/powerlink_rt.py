@@ -1,7 +1,7 @@
 """POWERLINK real-time benchmark on the cycle-accurate network model (issue 8).
 
 One MN, 5 CNs (12 motors each) and a class-2 hub (23 clocks = 460 ns per hop) in one 50 MHz
-clock domain, run in Verilator (cores/powerlink/vsim.py).  Prints ``BENCH <name> <value>
+clock domain, run in Verilator (sim/powerlink/vsim.py).  Prints ``BENCH <name> <value>
 <unit>``:
 
 - powerlink.cycle_us[cns=N]: smallest cycle (bisection over cycle_ticks, 20 ns steps) at
@@ -22,7 +22,8 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from cores.powerlink import frames, vsim  # noqa: E402
+from cores.powerlink import frames
+from sim.powerlink import vsim  # noqa: E402
 
 CYCLES = 10
 N_MAX = 5

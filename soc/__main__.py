@@ -1,9 +1,11 @@
 """``python -m soc``: build the Roboy SoC for the DE10-Nano or run it in Verilator.
 
-  python -m soc build --target de10nano [--estimate]   Quartus project + firmware
+  python -m soc build --target de10nano [--estimate] [--powerlink cn|mn]
+                                                       Quartus project + firmware
   python -m soc build --target sim                     Verilator model + firmware
   python -m soc sim [--prebuilt] [--port 2345]         run the simulation, console on TCP
   python -m soc demo                                   build, boot and script a console session
+  python -m soc plnet [--cns 5] [--prebuilt]           MN + CN SoCs + hub in one Verilator model
   python -m soc estimate                               Yosys resource estimate of a de10nano build
 """
 import argparse
@@ -60,6 +62,8 @@ def cmd_build(args):
     args.spi_buses, args.boards_per_bus = _buses(args, args.target)
     args.sensors = _sensors(args, args.target)
     if args.target == "de10nano":
+        if args.powerlink:
+            args.ethernet = True        # the assists sit between the RMII PHY and LiteEth
         try:
             plan = plan_pins(spi_buses=args.spi_buses, boards_per_bus=args.boards_per_bus,
                              sensors=args.sensors, ethernet=args.ethernet,
@@ -67,7 +71,8 @@ def cmd_build(args):
         except PinError as e:
             sys.exit(f"error: {e}")
         from targets import de10nano
-        de10nano.build(out, plan, uart_baudrate=args.baud, run_quartus=args.quartus)
+        de10nano.build(out, plan, uart_baudrate=args.baud, run_quartus=args.quartus,
+                       powerlink=args.powerlink)
         print(f"[de10nano] wrote {out}/gateware/terasic_de10nano.{{qsf,sdc,v}}, {out}/csr.json, "
               f"{out}/csr.csv, {out}/docs/registers.md, {out}/pinout.md, "
               f"{out}/software/firmware/firmware.bin")
@@ -78,6 +83,9 @@ def cmd_build(args):
         if args.pin or args.esp_bridge:
             sys.exit("error: --pin/--esp-bridge place DE10-Nano header pins; the sim target "
                      "has no board I/O")
+        if args.powerlink:
+            sys.exit("error: --powerlink is for --target de10nano; the cycle-accurate "
+                     "POWERLINK simulation (MN + CNs with their assists) is `python -m soc plnet`")
         if args.estimate:
             sys.exit("error: --estimate needs --target de10nano")
         from targets import sim
@@ -191,6 +199,10 @@ def main(argv=None):
     _myo_args(b)
     b.add_argument("--ethernet", action="store_true",
                    help="LiteEth MAC: de10nano RMII PHY on GPIO_1[0..9]; sim: TAP device")
+    b.add_argument("--powerlink", choices=("cn", "mn"), default=None,
+                   help="de10nano: POWERLINK real time in gateware (implies --ethernet): cn = "
+                        "PRes auto-response + PDO mapping to MyoControl, node id from switches "
+                        "SW3..SW0; mn = the isochronous engine (SoC/PReq/PRes/SoA)")
     b.add_argument("--esp-bridge", action="store_true", help="ESP8266 SPI bridge pins")
     b.add_argument("--pin", action="append", default=[], metavar="SIGNAL=HEADER:INDEX",
                    help="place a signal on a header pin, e.g. myo0_sck=gpio0:5 (repeatable)")

@@ -11,7 +11,7 @@ import re
 import shutil
 import subprocess
 
-from migen import ClockDomain, Signal
+from migen import Cat, ClockDomain, Signal
 from migen.genlib.resetsync import AsyncResetSynchronizer
 from litex.gen import LiteXModule
 from litex.soc.cores.clock import CycloneVPLL
@@ -19,11 +19,13 @@ from litex.soc.cores.led import LedChaser
 from litex.soc.integration.builder import Builder
 
 import soc  # noqa: F401  (PATH setup)
+from cores.myocontrol import MyoControl
+from soc.powerlink import add_cn, add_mn, add_node_strap
 from soc.quiet import build_log
 from soc.base import SYS_CLK_HZ, RoboySoC, add_firmware, finish_build
 from targets.de10nano_platform import Platform
 
-__all__ = ["DE10NanoRoboySoC", "build"]
+__all__ = ["DE10NanoRoboySoC", "build", "POWERLINK_ROLES"]
 
 BUILD_NAME = "terasic_de10nano"
 
@@ -41,8 +43,21 @@ class _CRG(LiteXModule):
         pll.create_clkout(self.cd_sys, SYS_CLK_HZ)
 
 
+POWERLINK_ROLES = ("cn", "mn")
+
+
 class DE10NanoRoboySoC(RoboySoC):
-    def __init__(self, out_dir, plan, uart_baudrate=115200):
+    """``powerlink``: None (LiteEth only, firmware POWERLINK), "cn" (PRes auto-response +
+    PDO mapping to MyoControl in gateware, node id from switches SW3..SW0) or "mn" (the
+    isochronous engine); both need the RMII PHY of the pin plan."""
+
+    def __init__(self, out_dir, plan, uart_baudrate=115200, powerlink=None):
+        if powerlink not in (None,) + POWERLINK_ROLES:
+            raise ValueError(f"powerlink role must be one of {', '.join(POWERLINK_ROLES)} "
+                             f"or None, not {powerlink!r}")
+        if powerlink and "eth_ref_clk" not in plan.assign:
+            raise ValueError(f"powerlink role {powerlink!r} needs the RMII PHY pins "
+                             f"(a pin plan with ethernet=True)")
         platform = Platform()
         platform.add_pin_plan(plan)
         self.pin_plan = plan
@@ -50,11 +65,19 @@ class DE10NanoRoboySoC(RoboySoC):
         RoboySoC.__init__(self, platform, out_dir, ident="Roboy SoC on DE10-Nano",
                           uart_name="serial", uart_baudrate=uart_baudrate)
         self.leds = LedChaser(pads=platform.request_all("user_led"), sys_clk_freq=SYS_CLK_HZ)
+        myo = None
         if plan.spi_buses:
             def bus_pads(b):
                 pads = platform.request("myo_spi", b)
                 return {"sck": pads.sck, "mosi": pads.mosi, "miso": pads.miso, "ss_n": pads.ss_n}
-            self.add_myocontrol(plan.spi_buses, plan.boards_per_bus, bus_pads)
+
+            def add_myo(overrides=None):
+                return self.add_myocontrol(plan.spi_buses, plan.boards_per_bus, bus_pads,
+                                           overrides)
+            myo = (MyoControl(plan.spi_buses, plan.boards_per_bus).regmap,
+                   plan.spi_buses * plan.boards_per_bus, add_myo)
+            if powerlink != "cn":      # a CN adds it with the PDO overrides
+                add_myo()
         if plan.sensors:
             lh = platform.request("lighthouse")
             esp = platform.request("esp_spi") if "esp_sck" in plan.assign else None
@@ -63,7 +86,13 @@ class DE10NanoRoboySoC(RoboySoC):
             # External RMII PHY (e.g. DP83848) on GPIO_1: the FPGA drives its 50 MHz reference
             # clock from sys, so PHY and MAC share one clock.
             pads = platform.request("rmii_eth")
-            self.add_rmii_ethernet(pads, clock_pads=pads)
+            if powerlink == "cn":
+                add_node_strap(self, Cat(*[platform.request("user_sw", i) for i in range(4)]))
+                add_cn(self, pads, myo, clock_pads=pads)
+            elif powerlink == "mn":
+                add_mn(self, pads, clock_pads=pads)
+            else:
+                self.add_rmii_ethernet(pads, clock_pads=pads)
 
 
 def _make_portable(gw):
@@ -87,7 +116,8 @@ def _make_portable(gw):
         f.writelines(lines)
 
 
-def build(out_dir, plan, uart_baudrate=115200, run_quartus=None, log=print, verbose=False):
+def build(out_dir, plan, uart_baudrate=115200, run_quartus=None, log=print, verbose=False,
+          powerlink=None):
     """Generate the Quartus project and firmware; run Quartus only if it is installed.
 
     Returns ``(soc, quartus_ran)``."""
@@ -95,7 +125,7 @@ def build(out_dir, plan, uart_baudrate=115200, run_quartus=None, log=print, verb
     log(f"[de10nano] elaborating SoC, compiling firmware, writing the Quartus project into "
         f"{out_dir} (picolibc takes ~20 s the first time; log: {out_dir}/build.log)")
     with build_log(os.path.join(out_dir, "build.log"), verbose):
-        soc_ = DE10NanoRoboySoC(out_dir, plan, uart_baudrate)
+        soc_ = DE10NanoRoboySoC(out_dir, plan, uart_baudrate, powerlink=powerlink)
         builder = Builder(soc_, output_dir=out_dir, compile_gateware=False,
                           csr_json=os.path.join(out_dir, "csr.json"),
                           csr_csv=os.path.join(out_dir, "csr.csv"))

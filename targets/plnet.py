@@ -26,23 +26,20 @@ from litex.build.generic_platform import Pins, Subsignal
 from litex.build.io import CRG
 from litex.build.sim import SimPlatform
 from litex.build.sim.config import SimConfig
-from litex.gen import LiteXModule
 from litex.soc.integration.builder import Builder
-from litex.soc.interconnect.csr import CSRStatus
-from migen import Instance, Record, Signal
+from migen import Instance, Record
 
 import soc  # noqa: F401  (PATH setup)
 from cores.myocontrol import MyoControl
 from cores.powerlink.hub import Hub
-from cores.powerlink.pdo import PReqMotor, PResMotor
 from soc.base import SYS_CLK_HZ, RoboySoC, add_firmware
-from soc.powerlink import RMII_LINK, pdo_feedback, pdo_overrides
+from soc.powerlink import MN_SLOTS, RMII_LINK, add_cn, add_mn, add_node_strap
 from soc.quiet import build_log
 from targets.sim import SIM_MODULES, add_virtual_myocontrol, compile_model
 
 __all__ = ["build", "run", "MAX_CNS", "HUB_DELAY"]
 
-MAX_CNS = 8            # the firmware MN's table (MN_MAX_CNS)
+MAX_CNS = MN_SLOTS     # the MN engine's slots = the firmware MN's table
 HUB_DELAY = 23         # clocks = 460 ns, a class-2 repeater
 CN_MODULE = "roboy_cn"
 
@@ -69,19 +66,6 @@ class _Platform(SimPlatform):
         pass
 
 
-def _assist(soc, name, comp, pads, ios=None):
-    """``comp`` (CNAssist / MNAssist) between the RMII ``pads`` and a LiteEth MAC on RMII."""
-    mac = Record(RMII_LINK)
-    ios = dict(ios or {})
-    ios.update({"pads__tx_en": pads.tx_en, "pads__txd": pads.tx_data,
-                "pads__crs_dv": pads.crs_dv, "pads__rxd": pads.rx_data,
-                "mac__tx_en": mac.tx_en, "mac__txd": mac.tx_data,
-                "mac__crs_dv": mac.crs_dv, "mac__rxd": mac.rx_data})
-    core = soc.add_amaranth_core(name, comp, ios=ios)
-    soc.add_rmii_ethernet(mac)
-    return core
-
-
 class CNSoC(RoboySoC):
     """One CN: VexRiscv + LiteEth on RMII pads + node-id strap pins (CSR ``plstrap_node``).
 
@@ -97,10 +81,7 @@ class CNSoC(RoboySoC):
         RoboySoC.__init__(self, platform, out_dir, ident="Roboy POWERLINK CN (plnet)",
                           uart_name="sim", module_prefix="cn_")
         self.rom_auto_size = False         # firmware changes need no Verilator rebuild
-        self.plstrap = LiteXModule()
-        self.plstrap.node = CSRStatus(8, description="POWERLINK node id from the strap pins "
-                                                     "(0: no automatic start)")
-        self.comb += self.plstrap.node.status.eq(platform.request("strap"))
+        add_node_strap(self, platform.request("strap"))
         pads = platform.request("rmii")
         motors = spi_buses * boards_per_bus
         if not assist:
@@ -108,17 +89,11 @@ class CNSoC(RoboySoC):
                 add_virtual_myocontrol(self, spi_buses, boards_per_bus)
             self.add_rmii_ethernet(pads)
             return
-        from cores.powerlink.assist import CNAssist
-        setpoints, valid = Signal(PReqMotor.size * 12), Signal()
-        overrides = None
-        feedback = Signal(PResMotor.size * 12)
+        myo = None
         if motors:
-            regmap = MyoControl(spi_buses, boards_per_bus).regmap
-            overrides = pdo_overrides(regmap, setpoints, valid, min(motors, 12))
-            myo = add_virtual_myocontrol(self, spi_buses, boards_per_bus, overrides)
-            self.comb += feedback.eq(pdo_feedback(myo, regmap, min(motors, 12)))
-        _assist(self, "pl_cn", CNAssist(), pads,
-                {"setpoints": setpoints, "setpoints_valid": valid, "feedback": feedback})
+            myo = (MyoControl(spi_buses, boards_per_bus).regmap, motors,
+                   lambda ov: add_virtual_myocontrol(self, spi_buses, boards_per_bus, ov))
+        add_cn(self, pads, myo)
 
 
 class NetSoC(RoboySoC):
@@ -141,10 +116,7 @@ class NetSoC(RoboySoC):
                             f"port{i}__crs_dv": r.crs_dv, f"port{i}__rxd": r.rx_data})
         self.add_amaranth_core("plhub", Hub(ports, delay=HUB_DELAY), ios=hub_ios)
         if assist:
-            # the isochronous phase (SoC, PReqs, PRes collection, SoA) in gateware
-            from cores.powerlink.mn_iso import MNIso
-            _assist(self, "pl_iso", MNIso(n_slots=MAX_CNS), links[0],
-                    {"timestamp": self.timestamp.ports["count"]})
+            add_mn(self, links[0])    # the isochronous phase in gateware
         else:
             self.add_rmii_ethernet(links[0])
         for k in range(1, n_cns + 1):

@@ -1,7 +1,7 @@
 """Ethernet POWERLINK real-time gateware (see docs/powerlink_rt.md).
 
 PHY (:mod:`.rmii`) -> cores (:mod:`.cn_responder`, :mod:`.mn_timer`) -> network model
-(:mod:`.hub`, :mod:`.network`, Verilator runner :mod:`.vsim`); pure-Python reference
+(:mod:`.hub`, :mod:`.network`; its Verilator runner is sim/powerlink/vsim.py); pure-Python reference
 (:mod:`.frames`), frame tap (:mod:`.tap`) and pcap writer (:mod:`.pcap`).
 """
 from .rmii import RMIIRx, RMIITx, RMIISignature, RxBytesSignature

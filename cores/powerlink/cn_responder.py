@@ -19,8 +19,8 @@ from amaranth.lib import stream, wiring
 from amaranth.lib.wiring import In, Out
 
 from . import frames
-from .pdo import Setpoints, Feedback, byte_mux
-from .rmii import RxBytesSignature, TxByte, RMIIRx, RMIITx, RMIISignature
+from .pdo import Setpoints, Feedback, byte_mux, rx_header
+from .rmii import OnRMII, RxBytesSignature, TxByte
 
 __all__ = ["CNResponder", "CNNode"]
 
@@ -74,35 +74,10 @@ class CNResponder(wiring.Component):
         rx = self.rx
 
         # --- receive: header fields by byte index, payload into a shift register ---
-        eth_ok = Signal()
-        mtyp = Signal(8)
-        dst = Signal(8)
-        flags = Signal(8)
-        size = Signal(16)
-        stage = Signal(Setpoints.size)
-        with m.If(rx.sof):
-            m.d.sync += eth_ok.eq(1)
-        with m.If(rx.stb):
-            with m.Switch(rx.index):
-                with m.Case(12):
-                    with m.If(rx.data != frames.ETHERTYPE >> 8):
-                        m.d.sync += eth_ok.eq(0)
-                with m.Case(13):
-                    with m.If(rx.data != frames.ETHERTYPE & 0xFF):
-                        m.d.sync += eth_ok.eq(0)
-                with m.Case(14):
-                    m.d.sync += mtyp.eq(rx.data)
-                with m.Case(15):
-                    m.d.sync += dst.eq(rx.data)
-                with m.Case(18):
-                    m.d.sync += flags.eq(rx.data)
-                with m.Case(22):
-                    m.d.sync += size[:8].eq(rx.data)
-                with m.Case(23):
-                    m.d.sync += size[8:].eq(rx.data)
-            with m.If((rx.index >= frames.HDR) &
-                      (rx.index < frames.HDR + frames.PREQ_PAYLOAD)):
-                m.d.sync += stage.eq(Cat(stage[8:], rx.data))
+        eth_ok, hdr_rx, stage = rx_header(m, rx, {"mtyp": (14, 1), "dst": (15, 1),
+                                                  "flags": (18, 1), "size": (22, 2)},
+                                          frames.PREQ_PAYLOAD)
+        mtyp, dst, flags, size = (hdr_rx[k] for k in ("mtyp", "dst", "flags", "size"))
 
         fill = Signal(Feedback)
         send = Signal(Feedback.size)
@@ -174,36 +149,10 @@ class CNResponder(wiring.Component):
         return m
 
 
-class CNNode(wiring.Component):
+class CNNode(OnRMII):
     """A CN's POWERLINK gateware on RMII pins: :class:`~.rmii.RMIIRx` -> :class:`CNResponder`
     -> :class:`~.rmii.RMIITx`.  ``rmii`` is the MAC-side pin set; all responder ports are
     forwarded under the same names (``self.core`` is the responder)."""
 
     def __init__(self, mac_prefix=frames.MAC_PREFIX):
-        self.core = CNResponder(mac_prefix)
-        self.phy_rx, self.phy_tx = RMIIRx(), RMIITx()
-        members = {"rmii": Out(RMIISignature())}
-        for name, member in self.core.signature.members.items():
-            if name not in ("rx", "tx", "tx_en"):
-                members[name] = member
-        members["rx_frames_bad"] = Out(16)
-        super().__init__(members)
-
-    def elaborate(self, platform):
-        m = Module()
-        m.submodules.rx, m.submodules.tx = rx, tx = self.phy_rx, self.phy_tx
-        m.submodules.core = core = self.core
-        m.d.comb += [rx.crs_dv.eq(self.rmii.crs_dv), rx.rxd.eq(self.rmii.rxd),
-                     self.rmii.tx_en.eq(tx.tx_en), self.rmii.txd.eq(tx.txd),
-                     tx.crs.eq(self.rmii.crs_dv), core.tx_en.eq(tx.tx_en),
-                     self.rx_frames_bad.eq(rx.frames_bad)]
-        wiring.connect(m, rx.rx, core.rx)
-        wiring.connect(m, core.tx, tx.i)
-        for name, member in self.core.signature.members.items():
-            if name in ("rx", "tx", "tx_en"):
-                continue
-            if member.flow == In:
-                m.d.comb += getattr(core, name).eq(getattr(self, name))
-            else:
-                m.d.comb += getattr(self, name).eq(getattr(core, name))
-        return m
+        super().__init__(CNResponder(mac_prefix))

@@ -27,8 +27,8 @@ from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
 from . import frames
-from .pdo import Setpoints, Feedback, byte_mux
-from .rmii import RxBytesSignature, TxByte, RMIIRx, RMIITx, RMIISignature
+from .pdo import Setpoints, Feedback, byte_mux, rx_header
+from .rmii import OnRMII, RxBytesSignature, TxByte
 
 __all__ = ["MNTimer", "MNNode"]
 
@@ -129,25 +129,9 @@ class MNTimer(wiring.Component):
 
         # --- receive: PRes header fields and payload ---
         rx = self.rx
-        eth_ok, mtyp, src = Signal(), Signal(8), Signal(8)
-        stage = Signal(Feedback.size)
-        with m.If(rx.sof):
-            m.d.sync += eth_ok.eq(1)
-        with m.If(rx.stb):
-            with m.Switch(rx.index):
-                with m.Case(12):
-                    with m.If(rx.data != frames.ETHERTYPE >> 8):
-                        m.d.sync += eth_ok.eq(0)
-                with m.Case(13):
-                    with m.If(rx.data != frames.ETHERTYPE & 0xFF):
-                        m.d.sync += eth_ok.eq(0)
-                with m.Case(14):
-                    m.d.sync += mtyp.eq(rx.data)
-                with m.Case(16):
-                    m.d.sync += src.eq(rx.data)
-            with m.If((rx.index >= frames.HDR) &
-                      (rx.index < frames.HDR + frames.PRES_PAYLOAD)):
-                m.d.sync += stage.eq(Cat(stage[8:], rx.data))
+        eth_ok, hdr_rx, stage = rx_header(m, rx, {"mtyp": (14, 1), "src": (16, 1)},
+                                          frames.PRES_PAYLOAD)
+        mtyp, src = hdr_rx["mtyp"], hdr_rx["src"]
 
         # --- transmit: three frame kinds, header by index, body shifted out ---
         k = Signal(range(n + 1))        # CN slot being polled
@@ -308,33 +292,9 @@ class MNTimer(wiring.Component):
         return m
 
 
-class MNNode(wiring.Component):
+class MNNode(OnRMII):
     """The MN's gateware on RMII pins: :class:`~.rmii.RMIIRx` -> :class:`MNTimer` ->
     :class:`~.rmii.RMIITx`; timer ports forwarded under the same names."""
 
     def __init__(self, n_cns, mac_prefix=frames.MAC_PREFIX):
-        self.core = MNTimer(n_cns, mac_prefix)
-        self.phy_rx, self.phy_tx = RMIIRx(), RMIITx()
-        members = {"rmii": Out(RMIISignature())}
-        for name, member in self.core.signature.members.items():
-            if name not in ("rx", "tx", "tx_en"):
-                members[name] = member
-        super().__init__(members)
-
-    def elaborate(self, platform):
-        m = Module()
-        m.submodules.rx, m.submodules.tx = rx, tx = self.phy_rx, self.phy_tx
-        m.submodules.core = core = self.core
-        m.d.comb += [rx.crs_dv.eq(self.rmii.crs_dv), rx.rxd.eq(self.rmii.rxd),
-                     self.rmii.tx_en.eq(tx.tx_en), self.rmii.txd.eq(tx.txd),
-                     tx.crs.eq(self.rmii.crs_dv), core.tx_en.eq(tx.tx_en)]
-        wiring.connect(m, rx.rx, core.rx)
-        wiring.connect(m, core.tx, tx.i)
-        for name, member in self.core.signature.members.items():
-            if name in ("rx", "tx", "tx_en"):
-                continue
-            if member.flow == In:
-                m.d.comb += getattr(core, name).eq(getattr(self, name))
-            else:
-                m.d.comb += getattr(self, name).eq(getattr(core, name))
-        return m
+        super().__init__(MNTimer(n_cns, mac_prefix))

@@ -16,7 +16,7 @@ from amaranth.hdl import Module, Signal, Cat, Const, Mux
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
-__all__ = ["RMIISignature", "RxBytesSignature", "TxByte", "RMIIRx", "RMIITx",
+__all__ = ["RMIISignature", "RxBytesSignature", "TxByte", "RMIIRx", "RMIITx", "OnRMII",
            "crc32_dibit", "IFG_CLOCKS", "CRC_RESIDUE"]
 
 IFG_CLOCKS = 48             # 96 bit times at 2 bits per clock
@@ -201,4 +201,42 @@ class RMIITx(wiring.Component):
                              self.underruns.eq(self.underruns + 1)]
                 m.next = "IDLE"
         m.d.comb += self.busy.eq(~fsm.ongoing("IDLE"))
+        return m
+
+
+class OnRMII(wiring.Component):
+    """A frame core (members ``rx``: RX bytes in, ``tx``: TX byte stream out, ``tx_en`` in)
+    on RMII pins: :class:`RMIIRx` -> core -> :class:`RMIITx`.  ``rmii`` is the MAC-side pin
+    set; every other core member is forwarded under its own name (``self.core``), plus
+    ``rx_frames_bad`` (the deframer's bad-FCS count)."""
+
+    _PHY_SIDE = ("rx", "tx", "tx_en")
+
+    def __init__(self, core):
+        self.core = core
+        self.phy_rx, self.phy_tx = RMIIRx(), RMIITx()
+        members = {"rmii": Out(RMIISignature())}
+        for name, member in core.signature.members.items():
+            if name not in self._PHY_SIDE:
+                members[name] = member
+        members["rx_frames_bad"] = Out(16)
+        super().__init__(members)
+
+    def elaborate(self, platform):
+        m = Module()
+        m.submodules.rx, m.submodules.tx = rx, tx = self.phy_rx, self.phy_tx
+        m.submodules.core = core = self.core
+        m.d.comb += [rx.crs_dv.eq(self.rmii.crs_dv), rx.rxd.eq(self.rmii.rxd),
+                     self.rmii.tx_en.eq(tx.tx_en), self.rmii.txd.eq(tx.txd),
+                     tx.crs.eq(self.rmii.crs_dv), core.tx_en.eq(tx.tx_en),
+                     self.rx_frames_bad.eq(rx.frames_bad)]
+        wiring.connect(m, rx.rx, core.rx)
+        wiring.connect(m, core.tx, tx.i)
+        for name, member in core.signature.members.items():
+            if name in self._PHY_SIDE:
+                continue
+            if member.flow == In:
+                m.d.comb += getattr(core, name).eq(getattr(self, name))
+            else:
+                m.d.comb += getattr(self, name).eq(getattr(core, name))
         return m

@@ -14,21 +14,18 @@ from it, counts ``timestamp`` = cycle, pops the hit FIFO like a CPU (at most one
 
 Builds are cached under ``build/lighthouse/<hash of Verilog + harness>/``.
 """
-import hashlib
 import os
 import subprocess
 import tempfile
-from pathlib import Path
 
 from amaranth import *
 from amaranth.back import verilog
 
 from cores.lighthouse import Lighthouse
+from sim.harness import verilate
 
-__all__ = ["build", "run", "ROOT", "verilog_of"]
+__all__ = ["build", "run", "verilog_of"]
 
-ROOT = Path(__file__).resolve().parents[2]
-BUILD = ROOT / "build" / "lighthouse"
 
 _HARNESS = r"""
 #include "Vlighthouse.h"
@@ -170,19 +167,7 @@ def build(**kw):
         raise ValueError("the harness drives at most 64 sensor lines")
     dut, v = verilog_of(**kw)
     cpp = _harness(dut)
-    key = hashlib.sha256((v + cpp).encode()).hexdigest()[:16]
-    d = BUILD / key
-    exe = d / "obj_dir" / "Vlighthouse"
-    if not exe.exists():
-        d.mkdir(parents=True, exist_ok=True)
-        (d / "lighthouse.v").write_text(v)
-        (d / "harness.cpp").write_text(cpp)
-        subprocess.run(["verilator", "--cc", "--exe", "--build", "-O3", "-j", "2",
-                        "-Wno-WIDTH", "-Wno-CASEINCOMPLETE", "-Wno-fatal",
-                        "--x-assign", "fast", "--x-initial", "fast",
-                        "--top-module", "lighthouse", "lighthouse.v", "harness.cpp",
-                        "-MAKEFLAGS", "OPT_FAST=-O2 OPT_SLOW=-O1", "-o", "Vlighthouse"],
-                       cwd=d, check=True, capture_output=True)
+    exe = verilate("lighthouse", "lighthouse", v, cpp)
     return exe, dut
 
 

@@ -4,7 +4,7 @@ import shutil
 
 import pytest
 
-from cores.powerlink import vsim
+from sim.powerlink import vsim
 
 
 @pytest.fixture(scope="session")

@@ -6,7 +6,8 @@ import subprocess
 
 import pytest
 
-from cores.powerlink import frames, vsim
+from cores.powerlink import frames
+from sim.powerlink import vsim
 from cores.powerlink.pcap import write_pcap
 
 CYCLE = 20000          # 400 us at 50 MHz

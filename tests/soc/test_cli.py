@@ -47,6 +47,18 @@ def test_pin_options_refused_for_sim(tmp_path):
     assert r.returncode != 0 and "the sim target has no board I/O" in r.stderr
 
 
+def test_powerlink_options(tmp_path):
+    r = run("build", "--target", "sim", "--out", str(tmp_path / "s"), "--powerlink", "cn")
+    assert r.returncode != 0 and "--powerlink is for --target de10nano" in r.stderr
+    assert "python -m soc plnet" in r.stderr and not (tmp_path / "s").exists()
+    r = run("build", "--target", "de10nano", "--out", str(tmp_path / "d"), "--powerlink", "cnx")
+    assert r.returncode == 2 and "invalid choice: 'cnx'" in r.stderr
+    # the role implies the RMII PHY: its 10 pins count against the headers
+    r = run("build", "--target", "de10nano", "--out", str(tmp_path / "d"), "--powerlink", "mn",
+            "--spi-buses", "4", "--boards-per-bus", "6", "--sensors", "26")
+    assert r.returncode != 0 and "need 73 header pins" in r.stderr and not (tmp_path / "d").exists()
+
+
 def test_prebuilt_without_build(tmp_path):
     r = run("sim", "--prebuilt", "--out", str(tmp_path / "none"))
     assert r.returncode != 0 and "no Verilator model" in r.stderr

@@ -15,7 +15,7 @@ def de10nano_build():
     from soc.pins import plan_pins
     from targets import de10nano
     plan = plan_pins(spi_buses=2, boards_per_bus=3, sensors=8, ethernet=True, esp_bridge=True)
-    de10nano.build(DE10_OUT, plan, run_quartus=False)
+    de10nano.build(DE10_OUT, plan, run_quartus=False, powerlink="cn")
     return DE10_OUT
 
 
@@ -41,7 +41,13 @@ def test_de10nano_project_files(de10nano_build):
     assert re.search(r"^assign eth_clk = \w*sys_clk\w*;", top, re.M)
     assert re.search(r"-to lighthouse_sensors\[7\] Pin_AD17", qsf)    # GPIO_0[19]
     assert re.search(r"-to esp_spi_cs_n Pin_AB23", qsf)              # GPIO_0[23]
+    # POWERLINK CN: the assist between the RMII pads and the MAC, node id from SW3..SW0
+    assert "pl_cn pl_cn(" in top and "SYSTEMVERILOG_FILE src/pl_cn.v" in qsf
+    for i, pin in enumerate(("Y24", "W24", "W21", "W20")):
+        assert re.search(rf"-to user_sw{i} Pin_{pin}", qsf)
+    assert re.search(r"-to rmii_eth_tx_en Pin_\w+", qsf)
     csr = json.load(open(os.path.join(de10nano_build, "csr.json")))
+    assert {"pl_cn_ctrl", "pl_cn_pres", "plstrap_node"} <= set(csr["csr_registers"])
     assert {"timestamp_latch", "timestamp_value", "timestamp_clk_hz"} <= set(csr["csr_registers"])
     assert {"myocontrol_setpoint5", "myocontrol_status5", "myocontrol_bus_rate1",
             "lighthouse_latest7", "lighthouse_hit_ts", "lighthouse_ootx_id1"} <= set(csr["csr_registers"])
@@ -60,8 +66,9 @@ def test_de10nano_project_files(de10nano_build):
 def test_de10nano_estimate(de10nano_build):
     from soc.estimate import CAPACITY, estimate
     c = estimate(os.path.join(de10nano_build, "gateware"), "terasic_de10nano")
-    # A VexRiscv SoC is a few thousand LUTs (toolchain notes: ~2.95k, ~2.0k FFs).
-    assert 1500 < c["luts"] < 20000 and 1000 < c["ffs"] < 20000
+    # A VexRiscv SoC is a few thousand LUTs (toolchain notes: ~2.95k, ~2.0k FFs); with 6
+    # motors, 8 sensors and a POWERLINK CN ~20k (measured 21.4k LUTs with 12 motors, 16 sensors).
+    assert 1500 < c["luts"] < 30000 and 1000 < c["ffs"] < 30000
     assert 0 < c["m10k"] < CAPACITY["m10k"] and c["dsp"] >= 1
 
 
@@ -69,3 +76,22 @@ def test_sim_elaborates_with_the_same_cores(sim_build):
     csr = json.load(open(os.path.join(sim_build, "csr.json")))
     assert {"timestamp_latch", "timestamp_value"} <= set(csr["csr_registers"])
     assert os.path.exists(os.path.join(sim_build, "gateware", "obj_dir", "Vsim"))
+
+
+def test_de10nano_powerlink_mn(tmp_path):
+    """An MN build: the isochronous engine between the pads and LiteEth, no node-id switches."""
+    from soc.pins import plan_pins
+    from targets import de10nano
+    out = str(tmp_path / "mn")
+    de10nano.build(out, plan_pins(spi_buses=1, boards_per_bus=1, ethernet=True),
+                   run_quartus=False, powerlink="mn")
+    gw = os.path.join(out, "gateware")
+    top = open(os.path.join(gw, "terasic_de10nano.v")).read()
+    qsf = open(os.path.join(gw, "terasic_de10nano.qsf")).read()
+    assert "pl_iso pl_iso(" in top and "pl_cn" not in top and "user_sw" not in qsf
+    assert re.search(r"^assign eth_tx_clk = eth_clk;", top, re.M)
+    csr = json.load(open(os.path.join(out, "csr.json")))
+    assert {"pl_iso_ctrl", "pl_iso_soa_count"} <= set(csr["csr_registers"])
+    with pytest.raises(ValueError, match="needs the RMII PHY pins"):
+        de10nano.build(str(tmp_path / "x"), plan_pins(spi_buses=1, boards_per_bus=1),
+                       run_quartus=False, powerlink="mn")

@@ -1,7 +1,7 @@
-"""Verilator model of :class:`~.network.PLNetwork` with a small C++ harness.
+"""Verilator model of :class:`cores.powerlink.network.PLNetwork` with a small C++ harness.
 
 Why Verilator: the Amaranth simulator runs the 5-CN network at ~4,600 clocks/s on this
-machine (measured: ``python -m cores.powerlink.vsim --speed``), i.e. ~4.3 s per simulated
+machine (measured: ``python -m sim.powerlink.vsim --speed``), i.e. ~4.3 s per simulated
 400 us cycle; the bench searches the shortest cycle over dozens of runs, and the network
 tests want 10-20 cycles per scenario.  The same gateware (``amaranth.back.verilog``) runs in
 Verilator at ~1,000x that rate.  Unit tests of the single cores stay in the Amaranth simulator.
@@ -17,23 +17,20 @@ bits ``lo..lo+width-1`` of input ``port`` from clock ``<clock>`` on), runs the c
 Inputs pass one flop (as through a LiteX CSR), so a change at clock c is seen by the gateware
 from c+1.  Builds are cached under ``build/powerlink_rt/<hash of Verilog + harness>/``.
 """
-import hashlib
 import os
 import subprocess
 import tempfile
-from pathlib import Path
 
 from amaranth.hdl import ClockDomain, Elaboratable, Module, Signal, Value
 from amaranth.back import verilog
 from amaranth.lib import wiring
 
-from .network import PLNetwork
-from .tap import Frame
+from cores.powerlink.network import PLNetwork
+from cores.powerlink.tap import Frame
+from sim.harness import verilate
 
 __all__ = ["build", "run", "Model"]
 
-ROOT = Path(__file__).resolve().parents[2]
-BUILD = ROOT / "build" / "powerlink_rt"
 
 _HARNESS = r"""
 #include "Vplnet.h"
@@ -213,21 +210,7 @@ def build(n_cns=5, hub_delay=23, log=None):
     top = _SimTop(dut)
     v = verilog.convert(top, name="plnet", ports=list(top.ports.values()), emit_src=False)
     cpp = _harness(top)
-    key = hashlib.sha256((v + cpp).encode()).hexdigest()[:16]
-    d = BUILD / key
-    exe = d / "obj_dir" / "Vplnet"
-    if not exe.exists():
-        if log:
-            log(f"verilator: building {d}")
-        d.mkdir(parents=True, exist_ok=True)
-        (d / "plnet.v").write_text(v)
-        (d / "harness.cpp").write_text(cpp)
-        subprocess.run(["verilator", "--cc", "--exe", "--build", "-O3", "-j", "2",
-                        "-Wno-WIDTH", "-Wno-CASEINCOMPLETE", "-Wno-fatal",
-                        "--x-assign", "fast", "--x-initial", "fast",
-                        "--top-module", "plnet", "plnet.v", "harness.cpp",
-                        "-MAKEFLAGS", "OPT_FAST=-O2 OPT_SLOW=-O1", "-o", "Vplnet"],
-                       cwd=d, check=True, capture_output=True)
+    exe = verilate("powerlink_rt", "plnet", v, cpp, log)
     return Model(exe, top)
 
 
@@ -316,7 +299,7 @@ def _s(v, w):
 
 def setpoint_cmds(clock, cn, motors):
     """Schedule items writing CN slot ``cn``'s 12 (setpoint, mode) pairs at ``clock``."""
-    from .pdo import Setpoints
+    from cores.powerlink.pdo import Setpoints
     base = cn * Setpoints.size
     out = []
     for k, (sp, mode) in enumerate(motors):
@@ -327,7 +310,7 @@ def setpoint_cmds(clock, cn, motors):
 
 def unpack_setpoints(value, cn):
     """12 (setpoint, mode) of CN slot ``cn`` from a ``setpoints``/``cn_setpoints`` integer."""
-    from .pdo import Setpoints
+    from cores.powerlink.pdo import Setpoints
     v = value >> (cn * Setpoints.size)
     e = Setpoints.elem_shape.size
     return [(_s(v >> (k * e) & 0xFFFFFFFF, 32), v >> (k * e + 32) & 0xFF)
@@ -336,7 +319,7 @@ def unpack_setpoints(value, cn):
 
 def unpack_feedback(value, cn):
     """12 (position, velocity, displacement, current, status) of slot ``cn``."""
-    from .pdo import Feedback
+    from cores.powerlink.pdo import Feedback
     v = value >> (cn * Feedback.size)
     e = Feedback.elem_shape.size
     out = []
