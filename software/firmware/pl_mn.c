@@ -520,6 +520,8 @@ void mn_frame(const uint8_t *f, int len)
 #define IADDR(REG, i) (CSR_PL_ISO_##REG##0_ADDR + (i) * PL_ISO_##REG##_STRIDE)
 #define IFIELD(v, REG, F) (((v) >> PL_ISO_##REG##_##F##_OFFSET) & ((1u << PL_ISO_##REG##_##F##_SIZE) - 1))
 #define SP_WORDS (PREQ_PAYLOAD / 4)
+#define PL_MN_OWN_FRAME PL_MIN_FRAME  /* every frame send_own() sends: NMT 60, SDO <= 40 */
+#define PL_MN_SEND_NS 20000    /* send_own() building the frame + LiteEth starting it */
 #define FB_WORDS (PRES_PAYLOAD / 4)
 
 static uint32_t iso_soa, iso_ok[MN_MAX_CNS], iso_miss[MN_MAX_CNS];
@@ -627,9 +629,13 @@ static void iso_tick(void)
 	uint64_t t0 = pl_now();
 	/* the MN's async frame the SoA just announced, if it still fits before the next SoC:
 	 * a firmware held up (console output) must not send into the isochronous phase, where
-	 * the gateware's frames win and its frame would be lost; it is planned again instead */
+	 * the gateware's frames win and its frame would be lost; it is planned again instead.
+	 * The MN's own frames (NMT commands, expedited SDO) are minimum-size frames, so the
+	 * check is for one of those plus the time to build and hand it to LiteEth, not for a
+	 * full MTU: with an MTU the async slot of a short cycle would never fit. */
 	uint64_t deadline = pl_iso_soc_ts_read() + pl_iso_cycle_ticks_read() -
-			    pl_wire_ns(PL_ASYNC_MTU) / (1000000000 / CONFIG_CLOCK_FREQUENCY);
+			    (pl_wire_ns(PL_MN_OWN_FRAME) + PL_MN_SEND_NS) /
+			    (1000000000 / CONFIG_CLOCK_FREQUENCY);
 	if (pl_iso_cycles_read() - n == iso_soc_minus_soa && pl_now() < deadline) {
 		send_own();
 	} else if (plan.sel) {
