@@ -87,8 +87,8 @@ def trial(mn, pcap, cycle_us, cns):
         return sum(1 for f in read_pcap(pcap)[n0:] if f.data[14] == plf.MT_SOC)
     wait("cycles", lambda: socs() >= CYCLES, 900)       # console quiet meanwhile
     fr = read_pcap(pcap)[n0:]
-    after = nodes(mn)
-    st = kv(mn.command("pl stats"))
+    st = kv(mn.command("pl stats"))     # first: a cycle missed while printing `pl nodes` is
+    after = nodes(mn)                    # the console's, counted after it
     soc = [f.start for f in fr if f.data[14] == plf.MT_SOC]
     periods = [b - a for a, b in zip(soc, soc[1:])]
     jitter_ns = (max(periods) - min(periods)) * 20
@@ -96,8 +96,11 @@ def trial(mn, pcap, cycle_us, cns):
                  for k in range(1, cns + 1))
     gaps = [b.start - a.end for a, b in zip(fr, fr[1:])
             if a.data[14] == plf.MT_PREQ and b.data[14] == plf.MT_PRES]
-    ok = missed == 0 and jitter_ns == 0 and int(st["overruns"]) == ov0 and \
-        set(periods) == {cycle_us * 50}
+    ov = int(st["overruns"]) - ov0
+    ok = missed == 0 and jitter_ns == 0 and ov == 0 and set(periods) == {cycle_us * 50}
+    if not ok:
+        print(f"[bench]   cycle {cycle_us} us: {missed} PRes missed, {ov} firmware overruns, "
+              f"SoC periods {sorted(set(periods))} clocks", file=sys.stderr)
     return ok, jitter_ns, boot_ms, gaps
 
 

@@ -44,6 +44,7 @@ def lighthouse_regs(sensors, fifo_depth):
             Field("slot_axis", 1, "axis sweeping now"),
             Field("uart_busy", 1, "UART bridge sending or frames queued"),
             Field("esp_busy", 1, "ESP SPI burst in progress"),
+            Field("single", 1, "locked onto a lone station (no pair), reported as station A"),
         ), "status"),
         Reg("hit_word", "ro", WORD_FIELDS, "oldest hit in the FIFO (valid if hit_level.nonempty)"),
         Reg.simple("hit_ts", "ro", 64, "timestamp of the oldest hit's pulse centre, cycles"),

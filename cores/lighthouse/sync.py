@@ -21,6 +21,14 @@ recording), the second, ``pair_offset`` later, is station A (bit 0).  Unlocked, 
 in a row, or 16 half turns without any fitting sync (occlusion), drop the lock; it is
 re-acquired from the next two syncs.  A station whose sync is missing at its check phase,
 or any sync seen while unlocked, reports ``lost`` to the OOTX decoders (a bit is missing).
+
+A lone station (no pair: one sync per half turn, never skipping, it sweeps every half turn)
+locks as station A (bit 0, ``single`` set) after ``SINGLE_RUN`` consecutive non-skip syncs
+one half turn apart.  Why that many: one station of a pair with its partner occluded shows at
+most two non-skip syncs in a row (it skips two half turns of every four), so a pair can never
+be mistaken for a lone station and its sweeps never get the wrong station.  Locked single,
+only a non-skip sync at the station's phase fits; the partner of a pair that appears gives
+non-fitting syncs and drops the lock, which is then re-acquired as a pair.
 """
 from amaranth import *
 from amaranth.lib import wiring
@@ -28,10 +36,11 @@ from amaranth.lib.wiring import In, Out
 
 from .timing import LighthouseTiming
 
-__all__ = ["SyncDetector"]
+__all__ = ["SyncDetector", "LOCK_MISSES", "LOCK_EMPTY_TURNS", "SINGLE_RUN"]
 
 LOCK_MISSES = 3          # consecutive non-fitting syncs that drop the lock
 LOCK_EMPTY_TURNS = 16    # half turns without a fitting sync that drop the lock
+SINGLE_RUN = 4           # non-skip syncs one half turn apart that lock onto a lone station
 
 
 class SyncDetector(wiring.Component):
@@ -51,7 +60,7 @@ class SyncDetector(wiring.Component):
             "new_ts": Out(64), "new_ft": Out(ft), "new_age": Out(ft),
             "sync_stb": Out(1), "sync_class": Out(3),
             "ootx_bit": Out(2), "ootx_stb": Out(2), "ootx_lost": Out(2),
-            "locked": Out(1),
+            "locked": Out(1), "single": Out(1),
             "ev_unexpected": Out(1), "ev_lock_lost": Out(1), "ev_long": Out(1),
         })
 
@@ -131,12 +140,19 @@ class SyncDetector(wiring.Component):
         second_win = (pt_rise >= D - TOL) & (pt_rise < D + TOL)
         acq_first = (since_rise >= P - D - TOL) & (since_rise < P - D + TOL)
         acq_second = (since_rise >= D - TOL) & (since_rise < D + TOL)
+        single = self.single
+        run = Signal(range(SINGLE_RUN))        # non-skip syncs one half turn apart so far
+        acq_single = (since_rise >= P - TOL) & (since_rise < P + TOL) & ~skip
+        single_lock = acq_single & (run == SINGLE_RUN - 1)
         role_ok = Signal()
         role = Signal()                        # station: 1 = first of pair (B), 0 = second (A)
-        with m.If(locked):
+        with m.If(locked & single):            # a lone station's sync sits at A's phase
+            m.d.comb += [role_ok.eq(second_win & ~skip), role.eq(0)]
+        with m.Elif(locked):
             m.d.comb += [role_ok.eq(first_win | second_win), role.eq(first_win)]
         with m.Else():
-            m.d.comb += [role_ok.eq(acq_first | acq_second), role.eq(acq_first)]
+            m.d.comb += [role_ok.eq(acq_first | acq_second | single_lock),
+                         role.eq(acq_first)]
 
         bit = Signal()
         bit_ok = Signal()
@@ -152,6 +168,14 @@ class SyncDetector(wiring.Component):
             m.d.sync += s_seen.eq(0)
         with m.If(f_d & is_sync):
             m.d.sync += [since.eq(age), self.sync_stb.eq(1), self.sync_class.eq(k)]
+            with m.If(~locked):
+                with m.If(skip):
+                    m.d.sync += run.eq(0)
+                with m.Elif(acq_single & (run != SINGLE_RUN - 1)):
+                    m.d.sync += run.eq(run + 1)
+                with m.Else():
+                    m.d.sync += run.eq(Mux(single_lock, 0, 1))
+                m.d.sync += single.eq(single_lock)
             with m.If(role_ok):
                 m.d.sync += [misses.eq(0), seen_any.eq(1), locked.eq(1),
                              seen.bit_select(role, 1).eq(1),
@@ -166,7 +190,8 @@ class SyncDetector(wiring.Component):
                 with m.If(locked):
                     m.d.sync += self.ev_unexpected.eq(1)
                     with m.If(misses == LOCK_MISSES - 1):
-                        m.d.sync += [locked.eq(0), misses.eq(0), self.ev_lock_lost.eq(1)]
+                        m.d.sync += [locked.eq(0), single.eq(0), misses.eq(0),
+                                     self.ev_lock_lost.eq(1)]
                     with m.Else():
                         m.d.sync += misses.eq(misses + 1)
             with m.If(~skip):
@@ -179,7 +204,7 @@ class SyncDetector(wiring.Component):
         with m.If(locked & ~(f_d & is_sync)):
             with m.If(pt == t.first_check):
                 m.d.sync += seen[1].eq(0)
-                with m.If(~seen[1]):
+                with m.If(~seen[1] & ~single):  # a lone station has no partner to miss
                     m.d.sync += self.ootx_lost[1].eq(1)
             with m.If(pt == t.second_check):
                 m.d.sync += seen[0].eq(0)
@@ -190,7 +215,8 @@ class SyncDetector(wiring.Component):
                 with m.If(seen_any):
                     m.d.sync += empty.eq(0)
                 with m.Elif(empty == LOCK_EMPTY_TURNS - 1):
-                    m.d.sync += [locked.eq(0), empty.eq(0), self.ev_lock_lost.eq(1)]
+                    m.d.sync += [locked.eq(0), single.eq(0), empty.eq(0),
+                                 self.ev_lock_lost.eq(1)]
                 with m.Else():
                     m.d.sync += empty.eq(empty + 1)
         return m

@@ -156,5 +156,6 @@ class Lighthouse(wiring.Component):
                      csr.status.ootx_valid_b.eq(o1.valid),
                      csr.status.slot_station.eq(hc.slot_station),
                      csr.status.slot_axis.eq(hc.slot_axis),
-                     csr.status.uart_busy.eq(ub.busy), csr.status.esp_busy.eq(esp.busy)]
+                     csr.status.uart_busy.eq(ub.busy), csr.status.esp_busy.eq(esp.busy),
+                     csr.status.single.eq(sd.single)]
         return m

@@ -99,6 +99,7 @@ def generate(scene, duration_s, clk_hz=50e6, t0_48=10_000):
     cyc = lambda t48: int(round(t48 * k48))
     n = len(scene.points)
     st = {s.mode: s for s in scene.stations}
+    lone = len(st) == 1      # a lone station sweeps every half turn, it never skips
     turns = int(duration_s * 120) + 1
     bits = {m: st[m].bits(turns) for m in st}
     pulses, hits = [], []
@@ -115,6 +116,7 @@ def generate(scene, duration_s, clk_hz=50e6, t0_48=10_000):
         for mode, start, skip in ((1, T, slot < 2), (0, T + PAIR48, slot >= 2)):
             if mode not in st:
                 continue
+            skip = skip and not lone
             code = (4 if skip else 0) | (2 * bits[mode][k]) | axis
             width = NOMINAL48[code] + int(rng.integers(-scene.sync_noise48, scene.sync_noise48 + 1))
             syncs[mode] = (start, width, skip)

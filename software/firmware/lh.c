@@ -47,8 +47,9 @@ static int cmd_lh_table(unsigned int ms)
 			}
 		}
 	uint32_t st = lighthouse_status_read();
-	printf("locked %lu, hits %lu, lost %lu, syncs %lu\n",
+	printf("locked %lu%s, hits %lu, lost %lu, syncs %lu\n",
 	       (unsigned long)((st >> CSR_LIGHTHOUSE_STATUS_LOCKED_OFFSET) & 1),
+	       (st >> CSR_LIGHTHOUSE_STATUS_SINGLE_OFFSET) & 1 ? " (single station)" : "",
 	       (unsigned long)lighthouse_hits_read(), (unsigned long)lighthouse_hits_lost_read(),
 	       (unsigned long)lighthouse_syncs_read());
 	for (int i = 0; i < NSENSORS; i++) {

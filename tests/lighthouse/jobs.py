@@ -70,6 +70,15 @@ def occlusion(built):
     return {"truth": truth, "res": run(exe, sched), "sched": sched}
 
 
+def lone(built):
+    """A lone station (A; no pair, it sweeps every half turn), 4 sensors, 0.4 s."""
+    sc = vlh.demo_scene(4)
+    sc.stations = sc.stations[:1]
+    sched, truth = vlh.generate(sc, 0.4)
+    exe, dut = built(sensors=4)
+    return {"truth": truth, "res": run(exe, sched), "sched": sched}
+
+
 def fifo64(built):
     """64 sensors all hit in every slot (full rate) for 8 half turns; the CPU pops one hit
     per 4000 cycles (12 500 pops/s) -> no loss; a CPU 10x slower must lose and count."""
@@ -86,4 +95,4 @@ def fifo64(built):
 
 
 JOBS = {"ootx_replay": ootx_replay, "angle_replay": angle_replay, "virtual": virtual,
-        "occlusion": occlusion, "fifo64": fifo64}
+        "occlusion": occlusion, "lone": lone, "fifo64": fifo64}

@@ -7,7 +7,7 @@ from amaranth.sim import Simulator
 
 from cores.lighthouse import Lighthouse, LighthouseTiming
 from cores.lighthouse.phy import SensorPHY
-from cores.lighthouse.sync import SyncDetector, LOCK_EMPTY_TURNS
+from cores.lighthouse.sync import SyncDetector, LOCK_EMPTY_TURNS, SINGLE_RUN
 from cores.lighthouse.ootx import OOTXDecoder, OOTX_LENGTH
 from cores.lighthouse.uart import OOTXUartBridge, UART_FRAME_BYTES
 from sim.lighthouse.ootx import encode_payload, frame_bits
@@ -140,7 +140,9 @@ def _pairs(t, turns, skip_first=(), skip_second=(), blackout=(), extra=()):
     return sorted(ev)
 
 
-def _run_sync(t, events, total):
+def _run_sync(t, events, total, single=None):
+    """Log (cycle, ootx_stb, ootx_lost, locked, ev_lock_lost) of every event; ``single``: a
+    list that gets (cycle, value) at each change of the ``single`` output."""
     dut = SyncDetector(t)
     log = []
 
@@ -157,10 +159,14 @@ def _run_sync(t, events, total):
 
     async def monitor(ctx):
         c = 0
-        async for _, _, stb, lost, locked, ll in ctx.tick().sample(
-                dut.ootx_stb, dut.ootx_lost, dut.locked, dut.ev_lock_lost):
+        prev = 0
+        async for _, _, stb, lost, locked, ll, one in ctx.tick().sample(
+                dut.ootx_stb, dut.ootx_lost, dut.locked, dut.ev_lock_lost, dut.single):
             if stb or lost or ll:
                 log.append((c, stb, lost, locked, ll))
+            if single is not None and one != prev:
+                single.append((c, one))
+            prev = one
             c += 1
     sim = Simulator(dut)
     sim.add_clock(1 / t.clk_hz)
@@ -211,6 +217,58 @@ def test_unexpected_syncs_are_rejected_then_unlock():
         if s:
             stb[c // P] = stb.get(c // P, 0) | s
     assert all(stb.get(k) == 0b11 for k in list(range(1, 5)) + list(range(7, 12)))
+
+
+def _lone(t, turns, first=0, phase=None):
+    """A lone station: one non-skip sync per half turn (data 0, axes alternating)."""
+    e, P = t.sync_edges, t.half_turn
+    phase = t.pair_offset if phase is None else phase
+    return [(1000 + k * P + phase, e[k % 2] + 3) for k in range(first, turns)]
+
+
+def test_lone_station_locks_as_station_a_after_four_syncs():
+    t = LighthouseTiming(1e6)
+    P = t.half_turn
+    single = []
+    log = _run_sync(t, _lone(t, 12), 12 * P, single)     # ends before the next check
+    stb = [(c // P, s) for c, s, l, lk, ll in log if s]
+    lost = [(c // P, l) for c, s, l, lk, ll in log if l]
+    # syncs 0..2 build the run (bits lost to both), sync 3 locks: station A from then on
+    assert lost == [(k, 0b11) for k in range(SINGLE_RUN - 1)]
+    assert stb == [(k, 0b01) for k in range(SINGLE_RUN - 1, 12)]
+    assert [v for _, v in single] == [1] and single[0][0] // P == SINGLE_RUN - 1
+    assert not any(ll for *_, ll in log)
+
+
+def test_pair_with_one_station_occluded_never_locks_as_single():
+    """Station A of a pair alone (B occluded): it skips 2 of every 4 half turns, so at most
+    two non-skip syncs come in a row and it must not pass for a lone station."""
+    t = LighthouseTiming(1e6)
+    P = t.half_turn
+    single = []
+    a_only = _pairs(t, 24, skip_first=set(range(24)))
+    log = _run_sync(t, a_only, 24 * P + 2000, single)
+    assert single == []
+    assert not any(s for c, s, l, lk, ll in log)          # nothing assigned to a station
+    assert not any(lk for c, s, l, lk, ll in log)
+
+
+def test_lone_station_then_a_partner_appears_relocks_as_pair():
+    t = LighthouseTiming(1e6)
+    P = t.half_turn
+    single = []
+    ev = _lone(t, 12) + [e for e in _pairs(t, 40) if e[0] >= 1000 + 12 * P]
+    log = _run_sync(t, sorted(ev), 40 * P + 2000, single)
+    assert [v for _, v in single] == [1, 0]
+    dropped = single[1][0] // P
+    assert 12 <= dropped <= 16
+    by_turn = {}
+    for c, s, l, lk, ll in log:
+        if s:
+            by_turn[c // P] = by_turn.get(c // P, 0) | s
+    # while single, only station A; once the pair is locked, both stations every half turn
+    assert all(by_turn.get(k) == 0b01 for k in range(SINGLE_RUN, 12))
+    assert all(by_turn.get(k) == 0b11 for k in range(dropped + 2, 40))
 
 
 # --- OOTX decoder --------------------------------------------------------------------------------

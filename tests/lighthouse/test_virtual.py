@@ -68,6 +68,27 @@ def test_virtual_scene_ootx_fields_and_rejected_frames(vjobs):
         assert regs[f"ootx_misc{s}"] == int.from_bytes(raw[0x14:0x17] + raw[0x1F:0x20], "little")
 
 
+def test_lone_station_decodes_every_half_turn(vjobs):
+    """One station, no pair: after SINGLE_RUN syncs the decoder locks (status.single) and
+    every direct hit of every half turn is valid with the exact angle, as station A."""
+    from cores.lighthouse.sync import SINGLE_RUN
+    job = vjobs["lone"].result()
+    res, truth = job["res"], job["truth"]
+    regs = res["regs"]
+    assert regs["status"] & 1 and regs["status"] >> 7 & 1         # locked, single
+    assert regs["lock_lost"] == 0
+    pairs, unmatched = _match(truth, res["hits"])
+    assert not [g for g in unmatched if g["valid"]]
+    t_lock = (SINGLE_RUN + 1) / 120                # syncs 0..3, then the next sweep
+    t_end = 0.4 - 1 / 120           # a slot's hits are emitted at the next sync
+    want = [h for h in truth["hits"] if t_lock < h["t"] < t_end]
+    got = [(h, g) for h, g, _ in pairs if t_lock < h["t"] < t_end]
+    assert len(want) > 100 and len(got) == len(want)
+    assert {h["axis"] for h in want} == {0, 1}    # both axes, one per half turn
+    for h, g in got:
+        assert g["valid"] and g["station"] == 0 and g["angle"] == h["angle"], (h, g)
+
+
 def test_occlusion_lock_recovery_and_stuck_sensor(vjobs):
     job = vjobs["occlusion"].result()
     res, truth = job["res"], job["truth"]
