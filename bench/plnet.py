@@ -98,9 +98,9 @@ def trial(mn, pcap, cycle_us, cns):
             if a.data[14] == plf.MT_PREQ and b.data[14] == plf.MT_PRES]
     ov = int(st["overruns"]) - ov0
     ok = missed == 0 and jitter_ns == 0 and ov == 0 and set(periods) == {cycle_us * 50}
-    if not ok:
-        print(f"[bench]   cycle {cycle_us} us: {missed} PRes missed, {ov} firmware overruns, "
-              f"SoC periods {sorted(set(periods))} clocks", file=sys.stderr)
+    print(f"[bench]   cycle {cycle_us} us: {missed} PRes missed, {ov} firmware overruns, "
+          f"{st['console_missed']} cycles missed while the console printed (all runs), "
+          f"SoC periods {sorted(set(periods))} clocks", file=sys.stderr)
     return ok, jitter_ns, boot_ms, gaps
 
 

@@ -193,7 +193,8 @@ def build(out_dir, n_cns=5, assist=True, port=2400, max_cycles=0, log=print, ver
         shutil.copy(path, gw)
     with open(os.path.join(out_dir, "roboy_build.json"), "w") as f:
         json.dump({"target": "plnet", "n_cns": n_cns, "assist": assist}, f)
-    compile_model(gw, log, "[plnet]", f"{n_cns + 1} SoCs; a few minutes")
+    compile_model(gw, log, "[plnet]", f"{n_cns + 1} SoCs; a few minutes",
+                  sub_builds=[os.path.join(out_dir, "cn")])   # the CN SoC's Verilog too
     log(f"[plnet] build done in {time.time() - t0:.1f} s")
     return net
 

@@ -63,9 +63,10 @@ static int stats(void)
 	uint32_t n = s->periods ? s->periods : 1;
 	printf("cycle_us=%u pres_timeout_us=%u threshold=%u\n", (unsigned)mn.cycle_us,
 	       (unsigned)mn.pres_timeout_us, (unsigned)mn.threshold);
-	printf("cycles=%u overruns=%u late_pres=%u unexpected=%u async_late=%u\n",
-	       (unsigned)s->cycles, (unsigned)s->overruns, (unsigned)s->late_pres,
-	       (unsigned)s->unexpected, (unsigned)s->async_late);
+	printf("cycles=%u overruns=%u console_missed=%u late_pres=%u unexpected=%u "
+	       "async_late=%u\n", (unsigned)s->cycles, (unsigned)s->overruns,
+	       (unsigned)s->console_missed, (unsigned)s->late_pres, (unsigned)s->unexpected,
+	       (unsigned)s->async_late);
 	printf("period_us min=%u avg=%u max=%u busy_max_us=%u\n",
 	       (unsigned)(s->period_min_us == 0xFFFFFFFF ? 0 : s->period_min_us),
 	       (unsigned)(s->period_sum_us / n), (unsigned)s->period_max_us,

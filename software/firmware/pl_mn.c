@@ -10,6 +10,7 @@
 #include "pl.h"
 #include "pl_eth.h"
 #include "pl_mn.h"
+#include "shell.h"
 
 struct mn mn;
 static uint8_t tx[200];
@@ -623,8 +624,17 @@ static void iso_tick(void)
 	uint32_t n = pl_iso_soa_count_read();
 	if (n == iso_soa)
 		return;
-	if (n - iso_soa > 1)
-		mn.st.overruns += n - iso_soa - 1;   /* cycles the firmware did not follow */
+	/* cycles the firmware did not follow: the console's fault if the shell moved since
+	 * the last cycle (a command's output blocks on the UART: ~35 ms for `pl stats` at
+	 * 115200 baud), the firmware's own otherwise */
+	static unsigned int shell_seen;
+	if (n - iso_soa > 1) {
+		if (shell_activity != shell_seen)
+			mn.st.console_missed += n - iso_soa - 1;
+		else
+			mn.st.overruns += n - iso_soa - 1;
+	}
+	shell_seen = shell_activity;
 	iso_soa = n;
 	uint64_t t0 = pl_now();
 	/* the MN's async frame the SoA just announced, if it still fits before the next SoC:

@@ -31,6 +31,7 @@ struct mn_cn {
 
 struct mn_stats {
 	uint32_t cycles, periods, overruns, late_pres, unexpected, async_late;
+	uint32_t console_missed;             /* cycles not followed while the console printed */
 	uint32_t period_min_us, period_max_us, busy_max_us;
 	uint64_t period_sum_us;
 	uint64_t last_soc, boot_start, boot_done;

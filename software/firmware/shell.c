@@ -58,10 +58,13 @@ static void execute(char *text)
 		printf("error: %s failed\n", argv[0]);
 }
 
+unsigned int shell_activity;
+
 void shell_poll(void)
 {
 	while (readchar_nonblock()) {
 		char ch = getchar();
+		shell_activity++;
 		switch (ch) {
 		case '\r':
 		case '\n':

@@ -19,6 +19,9 @@ struct shell_cmd {
 
 void shell_run(void);           /* never returns */
 void shell_poll(void);          /* non-blocking: handle pending input */
+/* +1 for every character the shell handled (echo, command and its output): a POWERLINK cycle
+ * missed while it moved was missed because of the console (its output blocks on the UART) */
+extern unsigned int shell_activity;
 const struct shell_cmd *shell_find(const char *name);
 int shell_parse_u32(const char *s, unsigned int *out);
 
