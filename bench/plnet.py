@@ -7,7 +7,9 @@ one Verilator model with one clock; every frame is in capture.pcap with its cloc
 - powerlink.soc_cycle_us[cns=N]: shortest tried cycle (tries_us) at which, over CYCLES cycles after
   all N CNs are OPERATIONAL, every PReq got its PRes, the SoC period never moved and the
   MN firmware followed every cycle (no overrun); also as a ratio to the wire limit
-  (cores.powerlink.frames.min_cycle_us with the CN's 1 us response and one async MTU)
+  (cores.powerlink.frames.min_cycle_us with the CN's 1 us response and one async frame of
+  14 + AsyncMTU bytes: 1500 = a full Ethernet frame, 300 = DS 301's minimum `pl mn -m 300`,
+  which the CNs report)
 - powerlink.soc_jitter_ns[cns=N]: SoC period max - min in the capture at that cycle
 - powerlink.soc_preq_to_pres_us: PReq end -> PRes start at the hub tap
 - powerlink.soc_boot_to_operational_ms[cns=N,cycle_us=C]: `pl mn` to all CNs OPERATIONAL
@@ -38,11 +40,19 @@ CYCLES = 40
 RESPONSE_NS = 1000        # the CN assist's IdentResponse ResponseTime
 
 
-def tries_us(cns):
-    """Cycles tried, shortest first: the firmware's budget (the same formula), 10 % above
-    it, and the thesis' 400 us."""
-    need = math.ceil(plf.min_cycle_us(cns, pres_latency_ns=RESPONSE_NS, hub_delay_ns=0,
-                                      async_bytes=1514))
+CASES = ((1, 1500), (3, 1500), (5, 1500), (5, 300))    # (CNs, AsyncMTU)
+
+
+def budget_us(cns, mtu):
+    """The firmware's cycle budget (the same formula): the wire limit of the schedule with a
+    CN response time of RESPONSE_NS and one async frame of 14 + mtu bytes."""
+    return plf.min_cycle_us(cns, pres_latency_ns=RESPONSE_NS, hub_delay_ns=0,
+                            async_bytes=14 + mtu)
+
+
+def tries_us(cns, mtu):
+    """Cycles tried, shortest first: the budget, 10 % above it, and the thesis' 400 us."""
+    need = math.ceil(budget_us(cns, mtu))
     return sorted({need, math.ceil(need * 1.1), 400})
 
 
@@ -69,16 +79,23 @@ def wait(what, fn, timeout):
     raise RuntimeError(f"timeout waiting for {what}")
 
 
-def trial(mn, pcap, cycle_us, cns):
+def trial(mn, pcap, cycle_us, cns, mtu):
     """Boot `cns` at cycle_us; returns (ok, jitter_ns, boot_ms, gaps) over CYCLES cycles."""
     ids = " ".join(map(str, range(1, cns + 1)))
-    out = mn.command(f"pl mn {cycle_us} -r 1000 {ids}")
+    n_start = len(read_pcap(pcap))
+    out = mn.command(f"pl mn {cycle_us} -r {RESPONSE_NS} -m {mtu} {ids}")
     if re.search(r"^error", out, re.M):           # e.g. refused by the cycle budget
         print(f"[bench] pl mn {cycle_us}: {out.strip()}", file=sys.stderr)
         return False, None, None, None
-    wait("CNs OPERATIONAL", lambda: all(nodes(mn).get(k, {}).get("state") == "OPERATIONAL"
-                                        for k in range(1, cns + 1)), 600)
-    boot_ms = int(kv(mn.command("pl stats"))["boot_to_operational_us"]) / 1000
+    # watched in the capture, not on the console: console output holds the MN firmware up
+    # (cycles it does not follow), so polling `pl nodes` would slow the boot it measures
+    def operational():
+        return {f.data[16] for f in read_pcap(pcap)[n_start:]
+                if f.data[14] == plf.MT_PRES and f.data[17] == plf.ST_OPERATIONAL}
+    wait("CNs OPERATIONAL", lambda: set(range(1, cns + 1)) <= operational(), 900)
+    boot_us = wait("boot time", lambda: int(kv(mn.command("pl stats"))["boot_to_operational_us"]),
+                   60)
+    boot_ms = boot_us / 1000
     before = {k: v for k, v in nodes(mn).items()}
     ov0 = int(kv(mn.command("pl stats"))["overruns"])
     n0 = len(read_pcap(pcap))
@@ -116,27 +133,27 @@ def main():
         mn = Console(f"socket://127.0.0.1:{PORT}", timeout=120)
         mn.wait_prompt(120)
         w0, c0 = time.time(), 0
-        for cns in (1, 3, 5):
+        for cns, mtu in CASES:
             best, best_jitter, gaps_best = None, None, None
-            for cyc in tries_us(cns):
-                ok, jitter, boot_ms, gaps = trial(mn, pcap, cyc, cns)
-                print(f"[bench] cns={cns} cycle={cyc} us: {'stable' if ok else 'NOT stable'} "
+            tag = f"cns={cns}" + ("" if mtu == 1500 else f",mtu={mtu}")
+            for cyc in tries_us(cns, mtu):
+                ok, jitter, boot_ms, gaps = trial(mn, pcap, cyc, cns, mtu)
+                print(f"[bench] {tag} cycle={cyc} us: {'stable' if ok else 'NOT stable'} "
                       f"jitter={jitter} ns boot={boot_ms} ms", file=sys.stderr)
                 if ok:
                     best, best_jitter, gaps_best = cyc, jitter, gaps
-                    bench(f"powerlink.soc_boot_to_operational_ms[cns={cns},cycle_us={cyc}]",
+                    bench(f"powerlink.soc_boot_to_operational_ms[{tag},cycle_us={cyc}]",
                           boot_ms, "ms")
                     break
             if best is None:
-                print(f"[bench] cns={cns}: no tried cycle was stable", file=sys.stderr)
+                print(f"[bench] {tag}: no tried cycle was stable", file=sys.stderr)
                 continue
-            limit = plf.min_cycle_us(cns, pres_latency_ns=RESPONSE_NS, hub_delay_ns=0,
-                                     async_bytes=1514)
-            bench(f"powerlink.soc_cycle_us[cns={cns}]", best, "us")
-            bench(f"powerlink.soc_cycle_wire_ratio[cns={cns}]", best / limit, "ratio")
-            bench(f"powerlink.soc_jitter_ns[cns={cns}]", best_jitter, "ns")
+            bench(f"powerlink.soc_cycle_us[{tag}]", best, "us")
+            bench(f"powerlink.soc_cycle_wire_ratio[{tag}]", best / budget_us(cns, mtu), "ratio")
+            bench(f"powerlink.soc_jitter_ns[{tag}]", best_jitter, "ns")
             if cns == N and gaps_best:
-                bench("powerlink.soc_preq_to_pres_us[at=tap]", max(gaps_best) * 0.02, "us")
+                bench(f"powerlink.soc_preq_to_pres_us[{tag},at=tap]", max(gaps_best) * 0.02,
+                      "us")
         frames_all = read_pcap(pcap)
         c0 = frames_all[-1].start if frames_all else 0
         bench("powerlink.plnet_clocks_per_s", c0 / (time.time() - w0), "clocks/s")

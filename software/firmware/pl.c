@@ -27,12 +27,12 @@ uint32_t pl_wire_ns(int len)
 	return ((len < 60 ? 60 : len) + 4 + 8 + 12) * 80;   /* FCS, preamble+SFD, IFG; 80 ns/byte */
 }
 
-uint32_t pl_min_cycle_ns(int ncns, uint32_t response_ns)
+uint32_t pl_min_cycle_ns(int ncns, uint32_t response_ns, uint32_t mtu)
 {
 	/* the first IFG of the response is already in the PReq's wire time */
 	uint32_t ifg = 12 * 80, extra = response_ns > ifg ? response_ns - ifg : 0;
 	uint32_t per_cn = pl_wire_ns(24 + PREQ_PAYLOAD) + extra + pl_wire_ns(24 + PRES_PAYLOAD);
-	return pl_wire_ns(60) + ncns * per_cn + pl_wire_ns(60) + pl_wire_ns(PL_ASYNC_MTU);
+	return pl_wire_ns(60) + ncns * per_cn + pl_wire_ns(60) + pl_wire_ns(14 + mtu);
 }
 
 const char *pl_state_name(uint8_t st)

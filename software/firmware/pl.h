@@ -40,9 +40,9 @@ void pl_log_dump(void);
 uint64_t pl_now(void);              /* sys cycles */
 /* Wire time of a frame of len bytes (without FCS; padded to 60) at 100 Mbit/s, preamble, FCS
  * and inter-frame gap included; and the shortest cycle that fits ncns CNs (SoC, PReq +
- * response_ns + PRes per CN, SoA, one async frame of PL_ASYNC_MTU). */
+ * response_ns + PRes per CN, SoA, one async frame of 14 + mtu bytes). */
 uint32_t pl_wire_ns(int len);
-uint32_t pl_min_cycle_ns(int ncns, uint32_t response_ns);
+uint32_t pl_min_cycle_ns(int ncns, uint32_t response_ns, uint32_t mtu);
 uint64_t pl_us_to_cycles(uint32_t us);
 uint32_t pl_cycles_to_us(uint64_t c);
 /* Checks the length a message type needs; returns 0 if the frame is acceptable. */
@@ -55,7 +55,8 @@ void cn_frame(const uint8_t *f, int len);
 void cn_tick(void);
 
 /* MN (pl_mn.c) */
-int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns, uint32_t response_ns);
+int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns, uint32_t response_ns,
+	     uint32_t mtu);
 void mn_frame(const uint8_t *f, int len);
 void mn_tick(void);
 

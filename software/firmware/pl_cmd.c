@@ -61,8 +61,9 @@ static int stats(void)
 {
 	const struct mn_stats *s = &mn.st;
 	uint32_t n = s->periods ? s->periods : 1;
-	printf("cycle_us=%u pres_timeout_us=%u threshold=%u\n", (unsigned)mn.cycle_us,
-	       (unsigned)mn.pres_timeout_us, (unsigned)mn.threshold);
+	printf("cycle_us=%u pres_timeout_us=%u threshold=%u response_ns=%u async_mtu=%u\n",
+	       (unsigned)mn.cycle_us, (unsigned)mn.pres_timeout_us, (unsigned)mn.threshold,
+	       (unsigned)mn.response_ns, (unsigned)mn.mtu);
 	printf("cycles=%u overruns=%u console_missed=%u late_pres=%u unexpected=%u "
 	       "async_late=%u\n", (unsigned)s->cycles, (unsigned)s->overruns,
 	       (unsigned)s->console_missed, (unsigned)s->late_pres, (unsigned)s->unexpected,
@@ -165,17 +166,31 @@ static int cmd_pl(int argc, char **argv)
 	if (!strcmp(sub, "mn")) {
 		uint8_t cns[MN_MAX_CNS];
 		int n = 0;
-		unsigned int rt = PL_CN_RESPONSE_NS;
+		unsigned int rt = PL_CN_RESPONSE_NS, mtu = PL_MTU_MAX;
 		int first = 3;
-		if (argc > 4 && !strcmp(argv[3], "-r")) {
-			if (shell_parse_u32(argv[4], &rt) || !rt) {
-				printf("error: bad response time '%s' (ns, > 0)\n", argv[4]);
+		/* options before the CN ids: -r <ns> response time, -m <bytes> AsyncMTU */
+		while (first + 1 < argc && argv[first][0] == '-') {
+			const char *opt = argv[first], *val = argv[first + 1];
+			if (!strcmp(opt, "-r")) {
+				if (shell_parse_u32(val, &rt) || !rt) {
+					printf("error: bad response time '%s' (ns, > 0)\n", val);
+					return 1;
+				}
+			} else if (!strcmp(opt, "-m")) {
+				if (shell_parse_u32(val, &mtu) || mtu < PL_MTU_MIN || mtu > PL_MTU_MAX) {
+					printf("error: bad MTU '%s' (bytes, %u..%u)\n", val,
+					       PL_MTU_MIN, PL_MTU_MAX);
+					return 1;
+				}
+			} else {
+				printf("error: unknown option '%s' (-r <ns>, -m <mtu>)\n", opt);
 				return 1;
 			}
-			first = 5;
+			first += 2;
 		}
 		if (argc <= first || shell_parse_u32(argv[2], &a)) {
-			printf("usage: pl mn <cycle-us> [-r <cn-response-ns>] <cn-id> [cn-id ...]\n");
+			printf("usage: pl mn <cycle-us> [-r <cn-response-ns>] [-m <async-mtu>] "
+			       "<cn-id> [cn-id ...]\n");
 			return 1;
 		}
 		for (int i = first; i < argc; i++) {
@@ -185,18 +200,18 @@ static int cmd_pl(int argc, char **argv)
 			}
 			cns[n++] = b;
 		}
-		uint32_t need = (pl_min_cycle_ns(n, rt) + 999) / 1000;
+		uint32_t need = (pl_min_cycle_ns(n, rt, mtu) + 999) / 1000;
 		if (a < need) {
 			printf("error: cycle %u us (0x1006) too short for %d CNs: needs >= %u us "
 			       "(SoC %u ns + %d x (PReq %u + response %u + PRes %u ns) + SoA %u ns + "
 			       "async %u ns)\n", a, n, (unsigned)need, (unsigned)pl_wire_ns(60), n,
 			       (unsigned)pl_wire_ns(24 + PREQ_PAYLOAD), (unsigned)rt,
 			       (unsigned)pl_wire_ns(24 + PRES_PAYLOAD), (unsigned)pl_wire_ns(60),
-			       (unsigned)pl_wire_ns(PL_ASYNC_MTU));
+			       (unsigned)pl_wire_ns(14 + mtu));
 			return 1;
 		}
 		od.cycle_len_us = a;              /* the MN's own 0x1006; written to each CN at boot */
-		mn_start(a, cns, n, rt);
+		mn_start(a, cns, n, rt, mtu);
 		return status();
 	}
 	if (!strcmp(sub, "stop")) {

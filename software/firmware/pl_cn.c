@@ -183,7 +183,7 @@ static void send_ident(void)
 	tx[20] = pl.nmt;
 	tx[22] = PL_EPL_VERSION;
 	wr32(tx + 24, od.feature_flags);
-	wr16(tx + 28, 1500);                 /* MTU */
+	wr16(tx + 28, PL_CN_MTU);            /* MTU: its largest async frame fits */
 	wr16(tx + 30, PREQ_PAYLOAD);         /* PollInSize */
 	wr16(tx + 32, PRES_PAYLOAD);         /* PollOutSize */
 #ifdef CSR_PL_CN_BASE

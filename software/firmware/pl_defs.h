@@ -78,6 +78,12 @@ enum { SDO_WRITE_BY_INDEX = 1, SDO_READ_BY_INDEX = 2 };
 #define PL_CN_RESPONSE_NS 1000000  /* PReq -> PRes of a firmware CN (IdentResponse ResponseTime) */
 #define PL_CN_ASSIST_RESPONSE_NS 1000 /* ... of a CN with the gateware assist (one IFG + margin) */
 #define PL_ASYNC_MTU 1514          /* largest frame a node may send in the async slot */
+/* AsyncMTU (DS 301 0x1F98/8, payload bytes after the 14-byte Ethernet header): the async
+ * slot is planned for one frame of 14 + mtu bytes (pl mn -m; default the Ethernet maximum);
+ * a CN reports its own in IdentResponse and is refused at boot if it is larger. */
+#define PL_MTU_MIN 300
+#define PL_MTU_MAX (PL_ASYNC_MTU - 14)
+#define PL_CN_MTU PL_MTU_MIN       /* a CN's largest async frame is its 176-byte IdentResponse */
 
 static inline uint16_t rd16(const uint8_t *p) { return p[0] | (p[1] << 8); }
 static inline uint32_t rd32(const uint8_t *p)

@@ -53,7 +53,8 @@ static void cn_reset(struct mn_cn *c)
 	set_step(c, CN_IDENT);
 }
 
-int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns, uint32_t response_ns)
+int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns, uint32_t response_ns,
+	     uint32_t mtu)
 {
 	memset(&pl, 0, sizeof(pl));
 	memset(&mn, 0, sizeof(mn));
@@ -64,6 +65,7 @@ int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns, uint32_t response_
 	pl_eth_ignore = 0;
 	mn.cycle_us = cycle_us;
 	mn.response_ns = response_ns;
+	mn.mtu = mtu;
 	mn.pres_timeout_us = cycle_us / 2 / (ncns ? ncns : 1);
 	mn.threshold = 24;                 /* three consecutive misses */
 	mn.ncns = ncns;
@@ -479,10 +481,16 @@ void mn_frame(const uint8_t *f, int len)
 		memcpy(c->mac, f + 6, 6);
 		c->nmt = f[20];
 		c->response_ns = rd32(f + 34);
+		c->mtu = rd16(f + 28);
 		if (c->step == CN_IDENT && c->response_ns > mn.response_ns) {
 			/* it cannot answer within what this cycle was planned with (pl mn -r) */
 			pl_log("CN %u refused: ResponseTime %u ns > %u ns", c->id,
 			       (unsigned)c->response_ns, (unsigned)mn.response_ns);
+			set_step(c, CN_REFUSED);
+		} else if (c->step == CN_IDENT && c->mtu > mn.mtu) {
+			/* its async frames may not fit the slot the cycle was planned with (pl mn -m) */
+			pl_log("CN %u refused: MTU %u > %u", c->id, (unsigned)c->mtu,
+			       (unsigned)mn.mtu);
 			set_step(c, CN_REFUSED);
 		} else if (c->step == CN_IDENT) {
 			pl_log("CN %u identified (%s)", c->id, pl_state_name(c->nmt));

@@ -14,6 +14,7 @@ struct mn_cn {
 	uint16_t thr;                        /* loss threshold counter (+8 miss, -1 ok) */
 	uint32_t boots, losses, pres_ok, pres_miss, step_cycle;
 	uint32_t response_ns;                /* its IdentResponse ResponseTime */
+	uint16_t mtu;                        /* its IdentResponse MTU */
 	uint32_t lat_min_us, lat_max_us;
 	uint32_t lat_clk, lat_max_clk;       /* gateware engine: PReq end -> PRes start, clocks */
 	uint64_t lat_sum_us;
@@ -40,6 +41,7 @@ struct mn_stats {
 struct mn {
 	uint32_t cycle_us, pres_timeout_us, threshold;
 	uint32_t response_ns;                /* PReq -> PRes the cycle was planned with */
+	uint32_t mtu;                        /* AsyncMTU the async slot was planned with */
 	int hw_soc;                          /* 1: the gateware runs the isochronous phase */
 	int ncns;
 	struct mn_cn cn[MN_MAX_CNS];

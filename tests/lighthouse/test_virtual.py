@@ -55,9 +55,11 @@ def test_virtual_scene_ootx_fields_and_rejected_frames(vjobs):
     regs = job["res"]["regs"]
     for s in (0, 1):
         want = parse_payload(job["truth"]["payloads"][s])
-        good = regs[f"ootx_frames{s}"] & 0xFFFF
-        # corrupted frames are counted in test_units (OOTX decoder); here the good frame
-        assert good == 1
+        good, bad = regs[f"ootx_frames{s}"] & 0xFFFF, regs[f"ootx_frames{s}"] >> 16
+        # A's prefix frame (length 0xFFFF) is bad.  B's (length 5) is never seen: B's sync
+        # comes first in a pair, so its first bit - a preamble zero - arrives before the lock
+        # and is reported lost; 16 zeros are no preamble.
+        assert good == 1 and bad == (1 if s == 0 else 0)
         assert regs[f"ootx_id{s}"] == want["id"]
         assert regs[f"ootx_version{s}"] == (want["fw_version"] | want["unlock_count"] << 16
                                             | want["hw_version"] << 24)

@@ -77,6 +77,15 @@ def test_cycle_budget_and_response_time_refusals(net):
     out = mn.command(f"pl mn 200 -r 1000 {' '.join(map(str, range(1, N + 1)))}")
     assert f"needs >= {int(-(-budget // 1))} us" in out, (out, budget)
     assert "error: bad response time 'x'" in mn.command("pl mn 1000 -r x 1")
+    # AsyncMTU 300 (DS 301's minimum, what the CNs report): the async slot shrinks to one
+    # 314-byte frame and the budget with it (160.68 us); outside 300..1500 refused
+    small = plf.min_cycle_us(N, pres_latency_ns=1000, hub_delay_ns=0, async_bytes=314)
+    ids = " ".join(map(str, range(1, N + 1)))
+    out = mn.command(f"pl mn {int(small)} -m 300 -r 1000 {ids}")
+    assert f"needs >= {int(-(-small // 1))} us" in out and f"async {314 * 80 + 24 * 80} ns" \
+        in out, (out, small)
+    assert "error: bad MTU '299' (bytes, 300..1500)" in mn.command("pl mn 1000 -m 299 1")
+    assert "error: unknown option '-x'" in mn.command("pl mn 1000 -x 5 1")
     # a cycle planned for 500 ns responses: every CN (ResponseTime 1000 ns) is refused
     mn.command(f"pl mn 2000 -r 500 {' '.join(map(str, range(1, N + 1)))}")
     wait_for("all CNs refused", lambda: all(cn_line(mn, k).get("step") == "refused"
