@@ -37,10 +37,14 @@ BUILD = os.path.join(ROOT, "build", "plnet-bench")
 PORT = 2480
 N = 5
 CYCLES = 40
+SV_IDENT = 0x01          # SoA RequestedServiceID IdentRequest (reference sheet)
 RESPONSE_NS = 1000        # the CN assist's IdentResponse ResponseTime
 
 
+BOOT_TIMEOUT_S = 300     # wall time (the model runs ~30 k clocks/s: ~200 ms of network time)
 CASES = ((1, 1500), (3, 1500), (5, 1500), (5, 300))    # (CNs, AsyncMTU)
+if len(sys.argv) > 1:                # e.g. `bench/plnet.py 5:300`: only those cases
+    CASES = tuple(tuple(int(x) for x in a.split(":")) for a in sys.argv[1:])
 
 
 def budget_us(cns, mtu):
@@ -79,6 +83,16 @@ def wait(what, fn, timeout):
     raise RuntimeError(f"timeout waiting for {what}")
 
 
+_CN_CONSOLES = {}
+
+
+def cn_consoles(cns):
+    for k in range(1, cns + 1):
+        if k not in _CN_CONSOLES:
+            _CN_CONSOLES[k] = Console(f"socket://127.0.0.1:{PORT + k}", timeout=60)
+    return [_CN_CONSOLES[k] for k in range(1, cns + 1)]
+
+
 def trial(mn, pcap, cycle_us, cns, mtu):
     """Boot `cns` at cycle_us; returns (ok, jitter_ns, boot_ms, gaps) over CYCLES cycles."""
     ids = " ".join(map(str, range(1, cns + 1)))
@@ -90,11 +104,20 @@ def trial(mn, pcap, cycle_us, cns, mtu):
     # watched in the capture, not on the console: console output holds the MN firmware up
     # (cycles it does not follow), so polling `pl nodes` would slow the boot it measures
     def operational():
-        return {f.data[16] for f in read_pcap(pcap)[n_start:]
-                if f.data[14] == plf.MT_PRES and f.data[17] == plf.ST_OPERATIONAL}
-    wait("CNs OPERATIONAL", lambda: set(range(1, cns + 1)) <= operational(), 900)
-    boot_us = wait("boot time", lambda: int(kv(mn.command("pl stats"))["boot_to_operational_us"]),
-                   60)
+        last, new = {}, False           # each CN's NMT state in its latest PRes since the
+        for f in read_pcap(pcap)[n_start:]:     # new MN's first IdentRequest
+            new = new or (f.data[14] == plf.MT_SOA and f.data[20] == SV_IDENT)
+            if new and f.data[14] == plf.MT_PRES:
+                last[f.data[16]] = f.data[17]
+        return all(last.get(k) == plf.ST_OPERATIONAL for k in range(1, cns + 1))
+    try:
+        wait("CNs OPERATIONAL", operational, BOOT_TIMEOUT_S)
+        boot_us = wait("boot time", lambda: int(kv(mn.command("pl stats"))[
+            "boot_to_operational_us"]), 60)
+    except RuntimeError as e:          # a CN that does not finish its boot: not stable
+        print(f"[bench]   cycle {cycle_us} us: {e}; MN: "
+              f"{' | '.join(mn.command('pl nodes', 60).strip().splitlines())}", file=sys.stderr)
+        return False, None, None, None
     boot_ms = boot_us / 1000
     before = {k: v for k, v in nodes(mn).items()}
     ov0 = int(kv(mn.command("pl stats"))["overruns"])
@@ -114,6 +137,11 @@ def trial(mn, pcap, cycle_us, cns, mtu):
     gaps = [b.start - a.end for a, b in zip(fr, fr[1:])
             if a.data[14] == plf.MT_PREQ and b.data[14] == plf.MT_PRES]
     ov = int(st["overruns"]) - ov0
+    cn_rx = [kv(c.command("pl status", 60)) for c in cn_consoles(cns)]
+    print("[bench]   CN frames dropped by LiteEth (RX slots full) / async replies replaced "
+          "before an invitation, since boot of the model: " +
+          ", ".join(f"CN {k + 1} {s.get('hw_dropped')}/{s.get('async_overrun')}"
+                    for k, s in enumerate(cn_rx)), file=sys.stderr)
     ok = missed == 0 and jitter_ns == 0 and ov == 0 and set(periods) == {cycle_us * 50}
     print(f"[bench]   cycle {cycle_us} us: {missed} PRes missed, {ov} firmware overruns, "
           f"{st['console_missed']} cycles missed while the console printed (all runs), "

@@ -53,6 +53,9 @@ void cn_start(uint8_t node_id);
 void cn_assist_off(void);           /* CN: stop the gateware PRes auto-response now */
 void cn_frame(const uint8_t *f, int len);
 void cn_tick(void);
+/* CN: before an object of the dictionary is read (SDO, console): fetch MyoControl's feedback
+ * into a motor object (0x6100..0x6104) when the gateware builds the PRes */
+void cn_refresh_object(uint16_t index, uint8_t sub);
 
 /* MN (pl_mn.c) */
 int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns, uint32_t response_ns,

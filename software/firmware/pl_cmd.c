@@ -285,6 +285,8 @@ static int cmd_pl(int argc, char **argv)
 			printf("usage: pl od <index> <sub>\n");
 			return 1;
 		}
+		if (pl.role == PL_ROLE_CN)
+			cn_refresh_object(a, b);
 		uint32_t ab = od_read(a, b, &val, &size);
 		if (ab)
 			printf("abort 0x%08x\n", (unsigned)ab);

@@ -151,6 +151,18 @@ static void apply_setpoints(const uint8_t *p)
 }
 
 
+void cn_refresh_object(uint16_t index, uint8_t sub)
+{
+#ifdef CSR_MYOCONTROL_BASE
+	if (PRES_BY_GATEWARE && index >= 0x6100 && index <= 0x6104 && sub >= 1 &&
+	    sub <= PL_HW_MOTORS)
+		myo_feedback(sub - 1, &od.motor[sub - 1]);
+#else
+	(void)index;
+	(void)sub;
+#endif
+}
+
 static void send_pres(void)
 {
 	memset(tx, 0, 24 + PRES_PAYLOAD);
@@ -318,14 +330,11 @@ void cn_frame(const uint8_t *f, int len)
 				else
 					pl.cnt.truncated++;
 			}
-			if (PRES_BY_GATEWARE) {
-#ifdef CSR_MYOCONTROL_BASE
-				for (int m = 0; m < PL_HW_MOTORS; m++)
-					myo_feedback(m, &od.motor[m]);   /* for SDO reads of the motor objects */
-#endif
-			} else {
+			/* with the gateware PRes nothing to do here: the motor objects are read
+			 * from MyoControl when an SDO read asks (cn_refresh_object); reading all
+			 * 12 motors' registers here cost more per PReq than a short cycle has */
+			if (!PRES_BY_GATEWARE)
 				send_pres();
-			}
 		}
 		break;
 	case MT_SOA:

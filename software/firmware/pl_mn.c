@@ -18,7 +18,8 @@ static uint8_t tx[200];
 static void iso_stop(void);
 #endif
 static unsigned int rr;               /* round-robin start for the async slot */
-static struct mn_cn *awaiting;        /* CN whose PRes we wait for (inside a cycle) */
+static struct mn_cn *awaiting;
+static unsigned int mn_shell_seen;     /* shell_activity at the last cycle the MN followed */        /* CN whose PRes we wait for (inside a cycle) */
 
 enum { SDO_IDLE, SDO_INIT_SENT, SDO_INITRESP_SENT, SDO_READY, SDO_CMD_SENT };
 /* Generous: in the multi-process sim each node has its own simulated clock, and a CN starved
@@ -635,14 +636,13 @@ static void iso_tick(void)
 	/* cycles the firmware did not follow: the console's fault if the shell moved since
 	 * the last cycle (a command's output blocks on the UART: ~35 ms for `pl stats` at
 	 * 115200 baud), the firmware's own otherwise */
-	static unsigned int shell_seen;
 	if (n - iso_soa > 1) {
-		if (shell_activity != shell_seen)
+		if (shell_activity != mn_shell_seen)
 			mn.st.console_missed += n - iso_soa - 1;
 		else
 			mn.st.overruns += n - iso_soa - 1;
 	}
-	shell_seen = shell_activity;
+	mn_shell_seen = shell_activity;
 	iso_soa = n;
 	uint64_t t0 = pl_now();
 	/* the MN's async frame the SoA just announced, if it still fits before the next SoC:
@@ -683,6 +683,21 @@ void mn_tick(void)
 	if (!(timer0_ev_pending_read() & 1))
 		return;
 	timer0_ev_pending_write(1);
+	/* A cycle found late (the console held the firmware up) is skipped, not started now:
+	 * its SoA would go out at a random time, e.g. into a CN's answer to the previous SoA
+	 * (a collision, seen as a bad FCS on the hub). The timer keeps the grid, the next cycle
+	 * starts on it. Late = more than an eighth of the cycle after the timer's reload. */
+	timer0_update_value_write(1);
+	uint32_t reload = timer0_reload_read(), left = timer0_value_read();
+	if (reload - left > reload / 8) {
+		if (shell_activity != mn_shell_seen)
+			mn.st.console_missed++;
+		else
+			mn.st.overruns++;
+		mn_shell_seen = shell_activity;
+		return;
+	}
+	mn_shell_seen = shell_activity;
 	run_cycle();
 }
 #endif

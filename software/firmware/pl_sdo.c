@@ -55,6 +55,7 @@ static int command(const uint8_t *f, int len, uint8_t *out)
 		uint16_t index = rd16(f + SDO_O_DATA);
 		uint8_t sub = f[SDO_O_DATA + 2];
 		if (cmd == SDO_READ_BY_INDEX) {
+			cn_refresh_object(index, sub);
 			abort = od_read(index, sub, &value, &size);
 		} else if (cmd == SDO_WRITE_BY_INDEX) {
 			int dsize = seg - 4;
