@@ -7,7 +7,9 @@ import hashlib
 import subprocess
 from pathlib import Path
 
-__all__ = ["ROOT", "verilate"]
+from amaranth.hdl import Signal
+
+__all__ = ["ROOT", "verilate", "power_on_reset"]
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -35,3 +37,12 @@ def verilate(kind, top, v, cpp, log=None):
         raise RuntimeError(f"verilator failed building {d} (exit {r.returncode}):\n"
                            f"{r.stderr[-3000:]}")
     return exe
+
+
+def power_on_reset(m, cd):
+    """Reset domain ``cd`` for the first clock from inside the model: a reset *input* would
+    make Verilator re-evaluate every flop's next-state logic in its input region on every
+    eval."""
+    por = Signal(init=1, reset_less=True)
+    m.d.sync += por.eq(0)
+    m.d.comb += cd.rst.eq(por)

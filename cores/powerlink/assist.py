@@ -81,6 +81,28 @@ def _count32(m, src16, dst32):
         m.d.sync += dst32.eq(dst32 + 1)
 
 
+def _soc_periods(m, csr, run, start):
+    """SoC period statistics in ``csr`` (period, period_min, period_max; clocks from one
+    ``start`` to the next), reset when ``run`` rises; the first start after that only sets the
+    reference.  Shared by the MN's SoC timer and its isochronous engine."""
+    now, last_start = Signal(32), Signal(32)
+    have, run_prev = Signal(), Signal()
+    m.d.sync += [now.eq(now + 1), run_prev.eq(run)]
+    period = Signal(32)
+    m.d.comb += period.eq(now - last_start)
+    run_rise = run & ~run_prev
+    with m.If(run_rise):
+        m.d.sync += [have.eq(0), csr.period_min.eq(2**32 - 1), csr.period_max.eq(0)]
+    with m.If(start):
+        m.d.sync += [last_start.eq(now), have.eq(1)]
+        with m.If(have & ~run_rise):
+            m.d.sync += csr.period.eq(period)
+            with m.If(period < csr.period_min):
+                m.d.sync += csr.period_min.eq(period)
+            with m.If(period > csr.period_max):
+                m.d.sync += csr.period_max.eq(period)
+
+
 class CNAssist(wiring.Component):
     """CN PRes auto-response on the RMII pads beside LiteEth.
 
@@ -269,22 +291,8 @@ class MNAssist(wiring.Component):
                 m.d.sync += [active.eq(0), idx.eq(0)]
 
         # --- at the first di-bit: time fields, timestamp, cycle statistics
-        now = Signal(32)
-        last_start = Signal(32)
-        have = Signal()
-        run_prev = Signal()
-        m.d.sync += [now.eq(now + 1), run_prev.eq(run)]
-        period = Signal(32)
-        m.d.comb += period.eq(now - last_start)
-        with m.If(run & ~run_prev):
-            m.d.sync += [have.eq(0), csr.period_min.eq(2**32 - 1), csr.period_max.eq(0)]
         with m.If(start):
             m.d.sync += [body.eq(Cat(nt.sec, nt.ns, nt.us)), csr.soc_ts.eq(self.timestamp),
-                         csr.cycles.eq(csr.cycles + 1), last_start.eq(now), have.eq(1)]
-            with m.If(have & ~(run & ~run_prev)):
-                m.d.sync += csr.period.eq(period)
-                with m.If(period < csr.period_min):
-                    m.d.sync += csr.period_min.eq(period)
-                with m.If(period > csr.period_max):
-                    m.d.sync += csr.period_max.eq(period)
+                         csr.cycles.eq(csr.cycles + 1)]
+        _soc_periods(m, csr, run, start)
         return m

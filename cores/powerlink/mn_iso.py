@@ -22,7 +22,7 @@ from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
 from . import frames
-from .assist import _phy_core, _count32
+from .assist import _phy_core, _count32, _soc_periods
 from .mn_iso_regs import mn_iso_regs, SP_WORDS, FB_WORDS
 from .mn_timer import MNTimer
 from .rmii import RMIISignature
@@ -116,21 +116,8 @@ class MNIso(wiring.Component):
         # --- SoC time stamp and period statistics (core.soc_stb: the clock after the SoC's
         # first di-bit, so the values of that clock are taken from one clock back)
         ts_prev = Signal(64)
-        now = Signal(32)
-        last_start = Signal(32)
-        have, run_prev = Signal(), Signal()
-        m.d.sync += [ts_prev.eq(self.timestamp), now.eq(now + 1), run_prev.eq(csr.ctrl.run)]
-        period = Signal(32)
-        m.d.comb += period.eq(now - last_start)
-        run_rise = csr.ctrl.run & ~run_prev
-        with m.If(run_rise):
-            m.d.sync += [have.eq(0), csr.period_min.eq(2**32 - 1), csr.period_max.eq(0)]
+        m.d.sync += ts_prev.eq(self.timestamp)
         with m.If(core.soc_stb):
-            m.d.sync += [csr.soc_ts.eq(ts_prev), last_start.eq(now), have.eq(1)]
-            with m.If(have & ~run_rise):
-                m.d.sync += csr.period.eq(period)
-                with m.If(period < csr.period_min):
-                    m.d.sync += csr.period_min.eq(period)
-                with m.If(period > csr.period_max):
-                    m.d.sync += csr.period_max.eq(period)
+            m.d.sync += csr.soc_ts.eq(ts_prev)
+        _soc_periods(m, csr, csr.ctrl.run, core.soc_stb)
         return m

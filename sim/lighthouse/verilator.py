@@ -22,7 +22,7 @@ from amaranth import *
 from amaranth.back import verilog
 
 from cores.lighthouse import Lighthouse
-from sim.harness import verilate
+from sim.harness import power_on_reset, verilate
 
 __all__ = ["build", "run", "verilog_of"]
 
@@ -122,12 +122,8 @@ class _SimTop(Elaboratable):
 
     def elaborate(self, platform):
         m = Module()
-        # power-on reset from inside: a reset *input* would make Verilator re-evaluate every
-        # flop's next-state logic in its input region on every eval
         m.domains.sync = cd = self.cd
-        por = Signal(init=1, reset_less=True)
-        m.d.sync += por.eq(0)
-        m.d.comb += cd.rst.eq(por)
+        power_on_reset(m, cd)
         m.submodules.dut = dut = self.dut
         ts = Signal(64)
         m.d.sync += ts.eq(ts + 1)

@@ -27,7 +27,7 @@ from amaranth.lib import wiring
 
 from cores.powerlink.network import PLNetwork
 from cores.powerlink.tap import Frame
-from sim.harness import verilate
+from sim.harness import power_on_reset, verilate
 
 __all__ = ["build", "run", "Model"]
 
@@ -151,9 +151,7 @@ class _SimTop(Elaboratable):
     def elaborate(self, platform):
         m = Module()
         m.domains.sync = cd = self.cd
-        por = Signal(init=1, reset_less=True)
-        m.d.sync += por.eq(0)
-        m.d.comb += cd.rst.eq(por)
+        power_on_reset(m, cd)
         m.submodules.dut = self.dut
         for name, (sig, value) in self.inputs.items():
             flop = Signal(len(sig), init=sig.init, name=f"{name}_q")

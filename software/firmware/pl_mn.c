@@ -19,7 +19,19 @@ static void iso_stop(void);
 #endif
 static unsigned int rr;               /* round-robin start for the async slot */
 static struct mn_cn *awaiting;
-static unsigned int mn_shell_seen;     /* shell_activity at the last cycle the MN followed */        /* CN whose PRes we wait for (inside a cycle) */
+static unsigned int mn_shell_seen;     /* shell_activity at the last cycle the MN followed */
+
+/* n cycles not followed: the console's fault if the shell moved since the last cycle (a
+ * command's output blocks on the UART: ~35 ms for `pl stats` at 115200 baud), the
+ * firmware's own otherwise. Called once per cycle the MN looks at (n may be 0). */
+static void cycles_missed(uint32_t n)
+{
+	if (shell_activity != mn_shell_seen)
+		mn.st.console_missed += n;
+	else
+		mn.st.overruns += n;
+	mn_shell_seen = shell_activity;
+}        /* CN whose PRes we wait for (inside a cycle) */
 
 enum { SDO_IDLE, SDO_INIT_SENT, SDO_INITRESP_SENT, SDO_READY, SDO_CMD_SENT };
 /* Generous: in the multi-process sim each node has its own simulated clock, and a CN starved
@@ -633,16 +645,7 @@ static void iso_tick(void)
 	uint32_t n = pl_iso_soa_count_read();
 	if (n == iso_soa)
 		return;
-	/* cycles the firmware did not follow: the console's fault if the shell moved since
-	 * the last cycle (a command's output blocks on the UART: ~35 ms for `pl stats` at
-	 * 115200 baud), the firmware's own otherwise */
-	if (n - iso_soa > 1) {
-		if (shell_activity != mn_shell_seen)
-			mn.st.console_missed += n - iso_soa - 1;
-		else
-			mn.st.overruns += n - iso_soa - 1;
-	}
-	mn_shell_seen = shell_activity;
+	cycles_missed(n - iso_soa - 1);        /* cycles the firmware did not follow */
 	iso_soa = n;
 	uint64_t t0 = pl_now();
 	/* the MN's async frame the SoA just announced, if it still fits before the next SoC:
@@ -690,14 +693,10 @@ void mn_tick(void)
 	timer0_update_value_write(1);
 	uint32_t reload = timer0_reload_read(), left = timer0_value_read();
 	if (reload - left > reload / 8) {
-		if (shell_activity != mn_shell_seen)
-			mn.st.console_missed++;
-		else
-			mn.st.overruns++;
-		mn_shell_seen = shell_activity;
+		cycles_missed(1);
 		return;
 	}
-	mn_shell_seen = shell_activity;
+	cycles_missed(0);
 	run_cycle();
 }
 #endif
