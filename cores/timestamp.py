@@ -42,6 +42,7 @@ class Timestamp(wiring.Component):
 
     def __init__(self, clk_hz):
         if not isinstance(clk_hz, int) or not 0 < clk_hz < (1 << 32):
+            self._MustUse__silence = True   # a rejected instance is not an unused design
             raise ValueError(f"clk_hz must be an integer in 1..2**32-1 Hz, not {clk_hz!r}")
         self.clk_hz = clk_hz
         super().__init__({"count": Out(64), "csr": In(REGS.signature())})

@@ -13,6 +13,10 @@ Both components sit in the RMII data path (one 50 MHz clock for PHY, MAC and cor
   a LiteEth frame that starts while the assist's frame is on the pads, or in the clock right
   after it (the frames would merge on the wire), is counted in ``tx_conflicts`` and suppressed
   until LiteEth's ``tx_en`` falls.  The assist's frame wins; LiteEth's is lost.
+* Async gate (both assists of the isochronous engines): a LiteEth frame that would start
+  outside the async phase (in the isochronous phase, or too close to the next SoC for its
+  wire time) is suppressed the same way and counted in ``async_blocked``: a firmware held up
+  by console output loses one async frame instead of breaking the next cycle's timing.
 
 :class:`CNAssist`: the CN's PRes auto-response (:class:`~.cn_responder.CNResponder`) with the
 feedback from MyoControl and the PReq setpoints to it.  :class:`MNAssist`: the MN's SoC on an
@@ -21,7 +25,7 @@ exact clock grid; the firmware MN sends PReq/SoA/async frames through LiteEth af
 Ports other than ``csr`` are plain signals (``feedback``/``setpoints`` are the PDO layouts of
 :mod:`.pdo`, one port each after flattening), as :mod:`soc.amaranth_core` needs them.
 """
-from amaranth.hdl import Module, Signal, Cat, Mux
+from amaranth.hdl import C, Module, Signal, Cat, Mux
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
@@ -37,30 +41,42 @@ SOC_LEN = 36        # SoC bytes before padding (frames.soc)
 CLK_NS = 20         # 50 MHz
 
 
-def _tx_mux(m, pads, mac, tx, conflicts):
-    """Pads TX = our framer while its tx_en, else LiteEth; RX pass-through; deference."""
+def _tx_mux(m, pads, mac, tx, conflicts, gate=None):
+    """Pads TX = our framer while its tx_en, else LiteEth; RX pass-through; deference.
+
+    ``gate``: optional ``(open, count)``; a LiteEth frame that starts while ``open`` is low
+    (outside the async phase) is suppressed like a conflict and counted in ``count``."""
     mac_prev, ours_prev, blocked = Signal(), Signal(), Signal()
     m.d.sync += [mac_prev.eq(mac.tx_en), ours_prev.eq(tx.tx_en)]
     mac_start = mac.tx_en & ~mac_prev
     hit = Signal()
     m.d.comb += hit.eq(mac_start & (tx.tx_en | ours_prev))
+    shut = C(0, 1)
+    if gate is not None:
+        shut = Signal()
+        m.d.comb += shut.eq(mac_start & ~gate[0] & ~hit)
+        with m.If(shut):
+            m.d.sync += gate[1].eq(gate[1] + 1)
     with m.If(hit):
-        m.d.sync += [blocked.eq(1), conflicts.eq(conflicts + 1)]
+        m.d.sync += conflicts.eq(conflicts + 1)
+    with m.If(hit | shut):
+        m.d.sync += blocked.eq(1)
     with m.Elif(~mac.tx_en):
         m.d.sync += blocked.eq(0)
     mac_pass = Signal()
     m.d.comb += [
-        mac_pass.eq(mac.tx_en & ~blocked & ~hit),
+        mac_pass.eq(mac.tx_en & ~blocked & ~hit & ~shut),
         pads.tx_en.eq(tx.tx_en | mac_pass),
         pads.txd.eq(Mux(tx.tx_en, tx.txd, Mux(mac_pass, mac.txd, 0))),
         mac.crs_dv.eq(pads.crs_dv), mac.rxd.eq(pads.rxd),
-        tx.crs.eq(pads.crs_dv | mac.tx_en),
+        tx.crs.eq(pads.crs_dv | mac_pass),     # a suppressed MAC frame holds nothing up
     ]
 
 
-def _phy_core(m, comp, core, conflicts):
+def _phy_core(m, comp, core, conflicts, gate=None):
     """RMII RX/TX around ``core`` (rx in, tx out, tx_en back) on ``comp``'s pads, with the
-    TX mux toward LiteEth's ``mac``; returns the RX deframer (its counters, bytes)."""
+    TX mux toward LiteEth's ``mac`` (``gate`` as :func:`_tx_mux`); returns the RX deframer
+    (its counters, bytes)."""
     m.submodules.rx = rx = RMIIRx()
     m.submodules.tx = tx = RMIITx()
     m.submodules.core = core
@@ -68,7 +84,7 @@ def _phy_core(m, comp, core, conflicts):
                  core.tx_en.eq(tx.tx_en)]
     wiring.connect(m, rx.rx, core.rx)
     wiring.connect(m, core.tx, tx.i)
-    _tx_mux(m, comp.pads, comp.mac, tx, conflicts)
+    _tx_mux(m, comp.pads, comp.mac, tx, conflicts, gate)
     return rx
 
 
@@ -135,9 +151,12 @@ class CNAssist(wiring.Component):
         m = Module()
         csr = self.csr
         core = self.core
-        rx = _phy_core(m, self, core, csr.tx_conflicts)
+        rx = _phy_core(m, self, core, csr.tx_conflicts, (core.async_open, csr.async_blocked))
 
         m.d.comb += [core.enable.eq(csr.ctrl.enable), core.node_id.eq(csr.ctrl.node_id),
+                     csr.cycle_clk.eq(core.cycle_clk),
+                     core.async_guard_ticks.eq(csr.async_guard),
+                     csr.status.async_open.eq(core.async_open),
                      core.nmt_status.eq(csr.pres.nmt_status),
                      core.pres_flags.eq(csr.pres.flags), core.pres_prrs.eq(csr.pres.prrs),
                      core.pdo_version.eq(csr.pres.pdo_version),

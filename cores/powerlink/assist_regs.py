@@ -5,6 +5,7 @@ clocks of the 50 MHz RMII reference (= sys clock, 20 ns).
 """
 from ..regmap import Field, Reg, RegisterMap
 from . import frames
+from .cn_responder import CN_ASYNC_GUARD
 
 __all__ = ["cn_assist_regs", "mn_assist_regs", "soc_period_regs"]
 
@@ -38,6 +39,8 @@ def cn_assist_regs():
         Reg("status", "ro", (
             Field("setpoints_valid", 1, "a PReq with setpoints arrived since enable was set "
                                         "(the SoC then takes the setpoints from PReqs)"),
+            Field("async_open", 1, "the async gate lets a LiteEth frame start now (see "
+                                   "cycle_clk)"),
         ), "status"),
         _counter("preq_ok", "PReqs to node_id with good FCS, RD set and the full 60-byte "
                             "payload (setpoints presented)"),
@@ -54,6 +57,17 @@ def cn_assist_regs():
                               "wire or the MAC held the PRes back), 20 ns clocks"),
             Field("max", 16, "maximum of last since reset, 20 ns clocks"),
         ), "PReq -> PRes turnaround at the CN's pins"),
+        Reg.simple("cycle_clk", "ro", 32, "the cycle the async gate measured: the smaller of "
+                   "the last two SoC-to-SoC periods, 20 ns clocks (0: fewer than 3 good SoCs). "
+                   "While the last good SoC is less than 8.5 x cycle_clk ago a LiteEth frame may "
+                   "start only after this cycle's SoA and while the clocks since the SoC's "
+                   "first di-bit plus async_guard are below cycle_clk"),
+        Reg.simple("async_guard", "rw", 16, "async gate guard, 20 ns clocks: the wire time "
+                   "of the CN's largest async frame (14 + AsyncMTU 300 bytes) with its IFG "
+                   "plus 2 us for the way to the MN and back", reset=CN_ASYNC_GUARD),
+        _counter("async_blocked", "LiteEth frames suppressed by the async gate (a reply that "
+                                  "would have started before this cycle's SoA or too close to "
+                                  "the next SoC): the frame is lost, the MN asks again"),
     ], desc="POWERLINK CN assist: PRes auto-response on the RMII pins beside LiteEth.")
 
 

@@ -22,10 +22,16 @@ from . import frames
 from .pdo import Setpoints, Feedback, byte_mux, rx_header
 from .rmii import OnRMII, RxBytesSignature, TxByte
 
-__all__ = ["CNResponder", "CNNode"]
+__all__ = ["CNResponder", "CNNode", "CN_ASYNC_GUARD"]
 
 _PRES_LEN = frames.HDR + frames.PRES_PAYLOAD        # 168 bytes, no padding needed
 _PREQ_MIN = frames.HDR + frames.PREQ_PAYLOAD + 4     # 88 bytes on the wire incl. FCS
+CLK_NS = 20
+# Async guard of a CN: its largest async frame (AsyncMTU 300 + 14 header bytes, what it
+# reports in IdentResponse) with its IFG, plus 2 us for twice the way to the MN and back
+# (hub, PHYs, cable): a reply started at the last open clock is off the MN's wire before the
+# next SoC.
+CN_ASYNC_GUARD = (frames.wire_time_ns(314) + 2000) // CLK_NS
 
 
 class CNResponder(wiring.Component):
@@ -35,7 +41,18 @@ class CNResponder(wiring.Component):
 
     Ports set by firmware (CSRs in the SoC): ``node_id`` (1..239), ``enable`` (auto-response
     on; firmware sets it from PreOp2 on), ``nmt_status`` (PRes byte 17), ``pres_flags``
-    (byte 18: RD/EN/MS), ``pres_prrs`` (byte 19), ``pdo_version`` (byte 20).
+    (byte 18: RD/EN/MS), ``pres_prrs`` (byte 19), ``pdo_version`` (byte 20),
+    ``async_guard_ticks`` (default :data:`CN_ASYNC_GUARD`).
+
+    Async gate: ``async_open`` says whether a frame of the firmware (LiteEth) may start now.
+    The gate measures the cycle itself, whatever the firmware's state (a rebooting CN in
+    PreOp1 answers an IdentRequest while the others are in the cycle): ``cycle_clk`` is the
+    smaller of the last two SoC-to-SoC periods (first di-bit to first di-bit; the smaller,
+    so one missed SoC does not double it), 0 before three good SoCs.  While the last good SoC
+    is less than 8.5 x ``cycle_clk`` ago, the gate is open only after this cycle's SoA (a good
+    SoA since that SoC) and while the clocks since the SoC's first di-bit plus
+    ``async_guard_ticks`` stay below ``cycle_clk``: a reply to a SoA that the firmware got
+    to late is held off the next isochronous phase.  Otherwise (no cycle) it is open.
 
     Data: ``feedback`` in (12 x position/velocity/displacement/current/status, from
     MyoControl's registers), ``setpoints`` out + ``setpoints_stb``; ``sample_stb`` pulses when
@@ -62,6 +79,8 @@ class CNResponder(wiring.Component):
             "node_id": In(8, init=1), "enable": In(1),
             "nmt_status": In(8, init=frames.ST_OPERATIONAL), "pres_flags": In(8),
             "pres_prrs": In(8), "pdo_version": In(8),
+            "async_guard_ticks": In(16, init=CN_ASYNC_GUARD),
+            "async_open": Out(1), "cycle_clk": Out(32),
             "feedback": In(Feedback),
             "setpoints": Out(Setpoints), "setpoints_stb": Out(1), "sample_stb": Out(1),
             "preq_ok": Out(16), "preq_rejected": Out(16), "pres_sent": Out(16),
@@ -103,6 +122,35 @@ class CNResponder(wiring.Component):
         with m.If(rx.eof & rx.fcs_ok & eth_ok & (mtyp == frames.MT_SOC)):
             m.d.sync += [fill.eq(self.feedback), self.sample_stb.eq(1),
                          self.soc_seen.eq(self.soc_seen + 1)]
+
+        # --- async gate: clocks since the last good SoC's first di-bit, SoA seen since it,
+        # the cycle measured from the SoCs (periods p0, p1: the last two)
+        sat = 2**32 - 1
+        age = Signal(32)            # clocks since the current/last frame's first di-bit
+        since_soc = Signal(32, init=sat)
+        p0, p1 = Signal(32), Signal(32)
+        soa_seen = Signal()
+        carrier_prev = Signal()
+        m.d.sync += carrier_prev.eq(rx.carrier)
+        with m.If(rx.carrier & ~carrier_prev):
+            m.d.sync += age.eq(1)
+        with m.Elif(age != sat):
+            m.d.sync += age.eq(age + 1)
+        good_soc = rx.eof & rx.fcs_ok & eth_ok & (mtyp == frames.MT_SOC)
+        with m.If(good_soc):
+            m.d.sync += [since_soc.eq(age + 1), soa_seen.eq(0), p0.eq(p1),
+                         p1.eq(Mux(since_soc == sat, 0, since_soc - age))]
+        with m.Elif(since_soc != sat):
+            m.d.sync += since_soc.eq(since_soc + 1)
+        with m.If(rx.eof & rx.fcs_ok & eth_ok & (mtyp == frames.MT_SOA)):
+            m.d.sync += soa_seen.eq(1)
+        cyc = self.cycle_clk
+        m.d.comb += cyc.eq(Mux((p0 == 0) | (p1 == 0), 0, Mux(p0 < p1, p0, p1)))
+        # out of the cycle 8.5 cycles after the last good SoC (the firmware's loss-of-SoC
+        # default is 8; the half keeps the edge away from a SoC's arrival)
+        in_cycle = (cyc != 0) & (since_soc < 8 * cyc + (cyc >> 1))
+        m.d.comb += self.async_open.eq(~in_cycle | (soa_seen & (since_soc + self.async_guard_ticks
+                                                                < cyc)))
 
         # --- latency: idle clocks at our pins from the PReq's end to the PRes' first di-bit.
         # eof comes 2 clocks after the last di-bit (crs_dv low is seen, then registered).

@@ -14,8 +14,11 @@ service id/target from ``ctrl``).  The firmware keeps NMT, SDO and the async pha
 its async frame through LiteEth after ``soa_count`` moved and reads feedback/status then.
 
 TX mux, deference and ``tx_conflicts`` as in :mod:`.assist`: our framer defers to
-``pads.crs_dv | mac.tx_en`` (so a LiteEth frame still on the wire at a slot delays the SoC,
-counted in ``cycle_overrun``); a LiteEth frame starting during our frame is suppressed.
+``pads.crs_dv | mac.tx_en``; a LiteEth frame starting during our frame is suppressed.  The
+async gate (``async_guard``, ``async_blocked``) also suppresses a LiteEth frame that would
+start in the isochronous phase or so close to the next slot that it would delay the SoC: a
+late firmware (console output) loses its frame, not the cycle its timing.  A frame longer
+than the guard can still hold the SoC back (counted in ``cycle_overrun``).
 """
 from amaranth.hdl import Module, Signal, Cat
 from amaranth.lib import wiring
@@ -69,7 +72,7 @@ class MNIso(wiring.Component):
         m = Module()
         csr, n = self.csr, self.n
         core = self.core
-        rx = _phy_core(m, self, core, csr.tx_conflicts)
+        rx = _phy_core(m, self, core, csr.tx_conflicts, (core.async_open, csr.async_blocked))
 
         # --- configuration
         m.d.comb += [core.run.eq(csr.ctrl.run), core.soa_svid.eq(csr.ctrl.soa_svid),
@@ -78,6 +81,7 @@ class MNIso(wiring.Component):
                      core.cycle_ticks.eq(csr.cycle_ticks),
                      core.pres_timeout_ticks.eq(csr.pres_timeout_ticks),
                      core.threshold.eq(csr.threshold),
+                     core.async_guard_ticks.eq(csr.async_guard),
                      core.preq_flags.eq(frames.FL_RD), core.pdo_version.eq(0)]
         for i in range(n):
             slot = getattr(csr, f"slot{i}")
@@ -110,7 +114,9 @@ class MNIso(wiring.Component):
             lat = getattr(csr, f"lat{i}")
             m.d.comb += [lat.last.eq(core.lat_last[i]), lat.max.eq(core.lat_max[i])]
         m.d.comb += [csr.lost.eq(core.lost), csr.cycles.eq(core.cycles),
-                     csr.soa_count.eq(core.soa_count)]
+                     csr.soa_count.eq(core.soa_count),
+                     csr.soa_last.svid.eq(core.soa_sent_svid),
+                     csr.soa_last.target.eq(core.soa_sent_target)]
         _count32(m, core.cycle_overrun, csr.cycle_overrun)
 
         # --- SoC time stamp and period statistics (core.soc_stb: the clock after the SoC's

@@ -14,6 +14,7 @@ words of all slots are consecutive: word k of slot i is at ``setpoints0_w0`` +
 from ..regmap import Field, Reg, RegisterMap
 from . import frames
 from .assist_regs import soc_period_regs
+from .mn_timer import MN_ASYNC_GUARD
 
 __all__ = ["mn_iso_regs", "SP_WORDS", "FB_WORDS"]
 
@@ -110,6 +111,19 @@ def mn_iso_regs(n_slots):
                                   "allows, the grid is kept"),
         _counter("tx_conflicts", _CONFLICTS),
         Reg.simple("lost", "ro", n_slots, "bit i: slot i is lost (= pres<i>.lost)"),
+        Reg.simple("async_guard", "rw", 16, "async gate: no LiteEth frame may start in the "
+                   "last async_guard clocks before a slot (nor from the slot to the SoA's "
+                   "end); default: one minimum-size frame with its IFG (the MN's own async "
+                   "frames), so a frame let through never delays the SoC",
+                   reset=MN_ASYNC_GUARD),
+        _counter("async_blocked", "LiteEth frames suppressed by the async gate (they would "
+                                  "have started in the isochronous phase or the guard time "
+                                  "before the next SoC): the frame is lost, the grid kept"),
+        Reg("soa_last", "ro", (
+            Field("svid", 8, "RequestedServiceID the last SoA carried"),
+            Field("target", 8, "RequestedServiceTarget the last SoA carried"),
+        ), "the last SoA's invitation, taken when it started: a firmware that wrote ctrl "
+           "too late for that SoA sees here that the async slot is not the one it planned"),
     ]
     return RegisterMap("pl_iso", regs, desc="POWERLINK MN isochronous engine: SoC on an exact "
                        "clock grid, one PReq per enabled slot, PRes collection with timeout "

@@ -30,11 +30,15 @@ from . import frames
 from .pdo import Setpoints, Feedback, byte_mux, rx_header
 from .rmii import OnRMII, RxBytesSignature, TxByte
 
-__all__ = ["MNTimer", "MNNode"]
+__all__ = ["MNTimer", "MNNode", "MN_ASYNC_GUARD"]
 
 _SOC_LEN, _PREQ_LEN, _SOA_LEN = 36, frames.HDR + frames.PREQ_PAYLOAD, 23
 _PRES_MIN = frames.HDR + frames.PRES_PAYLOAD + 4
 CLK_NS = 20     # RMII: 50 MHz
+# Async guard of the MN's own frames (NMT commands, expedited SDO: minimum-size frames): the
+# wire time of one such frame with its IFG, so one started at the last open clock ends in
+# time for the SoC on its slot.
+MN_ASYNC_GUARD = frames.wire_time_ns(frames.MIN_FRAME) // CLK_NS
 
 
 class MNTimer(wiring.Component):
@@ -49,14 +53,20 @@ class MNTimer(wiring.Component):
     i), ``preq_flags`` (default RD), ``cn_rd`` (bit i: RD flag for slot i, ANDed with
     ``preq_flags``' RD; default all set), ``pdo_version``, ``mn_nmt_status`` (SoA byte 17),
     ``soa_svid``/``soa_target`` (SoA RequestedServiceID/Target, default 0 = none),
-    ``run`` (cycles on).
+    ``run`` (cycles on), ``async_guard_ticks`` (default :data:`MN_ASYNC_GUARD`).
+
+    Async gate: ``async_open`` is high while a LiteEth frame may start: always while ``run``
+    is low; while it is high only between the SoA (the sequence back in IDLE) and the last
+    ``async_guard_ticks`` clocks before the next slot, so a frame of at most that many
+    clocks of wire time plus IFG never holds the SoC back.
 
     Data: ``setpoints[i]`` in (PReq payload of slot i, sampled when its PReq starts),
     ``feedback[i]`` out (payload of slot i's last good PRes), ``pres_stb`` (bit i pulses on
     a good PRes of slot i).
 
     Status: ``cycles``, ``soa_count`` (SoAs sent), ``soa_stb`` (pulse 2 clocks after each
-    SoA's last di-bit), ``cycle_overrun`` (16 bit), ``late`` (last SoC off its slot),
+    SoA's last di-bit), ``soa_sent_svid``/``soa_sent_target`` (what the last SoA carried,
+    from the clock it was started), ``cycle_overrun`` (16 bit), ``late`` (last SoC off its slot),
     ``soc_start`` (clock count of the last SoC's first di-bit, 32 bit), ``soc_period``,
     ``soc_period_min``, ``soc_period_max`` (clocks; jitter = max - min), ``soc_stb`` (pulse
     at each SoC start); per slot ``lat_last``, ``lat_max``, ``thr``, ``lost``, ``pres_ok``,
@@ -78,6 +88,7 @@ class MNTimer(wiring.Component):
             "tx": Out(stream.Signature(TxByte)),
             "tx_en": In(1),
             "run": In(1, init=1),
+            "async_guard_ticks": In(16, init=MN_ASYNC_GUARD), "async_open": Out(1),
             "cycle_ticks": In(32, init=20000), "pres_timeout_ticks": In(16, init=1250),
             "threshold": In(8, init=15),
             "cn_node_id": In(data.ArrayLayout(unsigned(8), n_cns),
@@ -92,6 +103,7 @@ class MNTimer(wiring.Component):
             "pres_stb": Out(n_cns),
             "cycles": Out(32), "cycle_overrun": Out(16), "late": Out(1),
             "soa_stb": Out(1), "soa_count": Out(32),
+            "soa_sent_svid": Out(8), "soa_sent_target": Out(8),
             "soc_stb": Out(1), "soc_start": Out(32), "soc_period": Out(32),
             "soc_period_min": Out(32, init=2**32 - 1), "soc_period_max": Out(32),
             "lat_last": Out(u16n), "lat_max": Out(u16n),
@@ -138,6 +150,7 @@ class MNTimer(wiring.Component):
         node = Signal(8)
         pflags = Signal(8)          # PReq byte 18 of the slot being polled
         soa_nmt, soa_svid, soa_target = Signal(8), Signal(8), Signal(8)    # this SoA's
+        m.d.comb += [self.soa_sent_svid.eq(soa_svid), self.soa_sent_target.eq(soa_target)]
         idx = Signal(7)
         body = Signal(Setpoints.size)
         hdr = lambda dst_mac: {i: b for i, b in enumerate(dst_mac)} | \
@@ -289,6 +302,11 @@ class MNTimer(wiring.Component):
                         m.next = "IDLE"
         with m.If(grid & ~fsm.ongoing("IDLE")):
             m.d.sync += late_pending.eq(1)
+        # a frame started at t ends (with its IFG) at t + wire; the SoC of the next slot
+        # leaves at cycle_ticks + 2: open while t + guard < cycle_ticks
+        m.d.comb += self.async_open.eq(~self.run | (fsm.ongoing("IDLE") & ~late_pending & ~grid &
+                                                    (t + self.async_guard_ticks <
+                                                     self.cycle_ticks)))
         return m
 
 

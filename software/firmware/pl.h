@@ -20,6 +20,8 @@ struct pl_counters {
 	uint32_t sdo_duplicates; /* SDO answers received twice (after a resend), ignored */
 	uint32_t soc_lost;       /* CN: loss of SoC -> PreOp1 */
 	uint32_t async_overrun;  /* CN: async response replaced before it was sent */
+	uint32_t async_late;     /* CN: invited, but the async gate was already shut (the SoA
+				  * was read too late): not sent, the MN invites again */
 	uint32_t injected_drops; /* frames dropped on purpose by `pl drop` (loss tests) */
 };
 
@@ -30,6 +32,9 @@ struct pl_node {
 	uint64_t state_since;    /* sys cycles */
 	struct pl_counters cnt;
 	uint32_t drop_sdo;       /* fault injection: drop this many received SDO frames */
+	uint32_t late_us;        /* fault injection (CN): answer the next SoA invitation this
+				  * late, as a firmware held up by the console would */
+	uint8_t late_raw;        /* ... and send without the firmware's gate check */
 };
 extern struct pl_node pl;
 

@@ -27,6 +27,10 @@ static void counters(void)
 	       "async_overrun=%u injected_drops=%u\n", (unsigned)c->sdo_aborts,
 	       (unsigned)c->sdo_seq_errors, (unsigned)c->sdo_resent, (unsigned)c->sdo_duplicates,
 	       (unsigned)c->soc_lost, (unsigned)c->async_overrun, (unsigned)c->injected_drops);
+#ifdef CSR_PL_CN_BASE
+	printf("async_late=%u async_blocked=%u\n", (unsigned)c->async_late,
+	       (unsigned)pl_cn_async_blocked_read());
+#endif
 }
 
 static int status(void)
@@ -76,11 +80,12 @@ static int stats(void)
 	/* the gateware engine's own view, exact to the clock (20 ns) */
 	uint32_t pmin = pl_iso_period_min_read(), pmax = pl_iso_period_max_read();
 	printf("engine=%s soc_cycles=%u period_clk last=%u min=%u max=%u jitter_ns=%u "
-	       "cycle_overrun=%u tx_conflicts=%u\n", mn.hw_soc ? "on" : "off",
+	       "cycle_overrun=%u tx_conflicts=%u async_blocked=%u\n", mn.hw_soc ? "on" : "off",
 	       (unsigned)pl_iso_cycles_read(), (unsigned)pl_iso_period_read(),
 	       (unsigned)(pmin == 0xFFFFFFFF ? 0 : pmin), (unsigned)pmax,
 	       (unsigned)(pmin == 0xFFFFFFFF || pmax < pmin ? 0 : (pmax - pmin) * 20),
-	       (unsigned)pl_iso_cycle_overrun_read(), (unsigned)pl_iso_tx_conflicts_read());
+	       (unsigned)pl_iso_cycle_overrun_read(), (unsigned)pl_iso_tx_conflicts_read(),
+	       (unsigned)pl_iso_async_blocked_read());
 #endif
 	printf("boot_to_operational_us=%u\n", s->boot_done ?
 	       (unsigned)pl_cycles_to_us(s->boot_done - s->boot_start) : 0);
@@ -238,6 +243,17 @@ static int cmd_pl(int argc, char **argv)
 			return 1;
 		}
 		pl.drop_sdo = a;
+		return 0;
+	}
+	if (!strcmp(sub, "late")) {
+		if (argc < 3 || argc > 4 || shell_parse_u32(argv[2], &a) || !a || a > 100000 ||
+		    (argc == 4 && strcmp(argv[3], "raw"))) {
+			printf("usage: pl late <us 1..100000> [raw]   (answer the next SoA invitation "
+			       "that late; raw: without the firmware's gate check)\n");
+			return 1;
+		}
+		pl.late_us = a;
+		pl.late_raw = argc == 4;
 		return 0;
 	}
 	if (!strcmp(sub, "set")) {

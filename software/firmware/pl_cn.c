@@ -68,6 +68,13 @@ static int assist_on(void)
 
 static uint32_t ctrl_w = 0xFFFFFFFF, pres_w = 0xFFFFFFFF;   /* last written */
 
+/* The async gate (CNAssist): may a reply to the SoA go out now? Shut when the SoA was read
+ * too late to answer before the next SoC (console output held the firmware up). */
+static int async_open(void)
+{
+	return (pl_cn_status_read() >> CSR_PL_CN_STATUS_ASYNC_OPEN_OFFSET) & 1;
+}
+
 void cn_assist_off(void)
 {
 	pl_cn_ctrl_write(ctrl_w = 0);   /* silent at once: a stopped node must not answer */
@@ -82,6 +89,7 @@ static void assist_sync(void)
 			(uint32_t)(rs_count() & 7) << CSR_PL_CN_PRES_PRRS_OFFSET;
 	if (pres != pres_w)
 		pl_cn_pres_write(pres_w = pres);
+
 	if (ctrl != ctrl_w)
 		pl_cn_ctrl_write(ctrl_w = ctrl);
 }
@@ -89,6 +97,7 @@ static void assist_sync(void)
 #else
 #define PRES_BY_GATEWARE 0
 static void assist_sync(void) {}
+static int async_open(void) { return 1; }
 void cn_assist_off(void) {}
 #endif
 
@@ -264,6 +273,20 @@ static void on_soa(const uint8_t *f)
 	uint8_t svid = f[20], target = f[21];
 	if (target != pl.node_id)
 		return;
+	int raw = 0;
+	if (svid != SV_NONE && pl.late_us) {           /* fault injection: `pl late` */
+		uint64_t t0 = pl_now(), wait = pl_us_to_cycles(pl.late_us);
+		while (pl_now() - t0 < wait)
+			;
+		raw = pl.late_raw;
+		pl.late_us = 0;
+	}
+	if (svid != SV_NONE && !raw && !async_open()) {
+		/* a reply now would run into the next cycle: skipped, the queued SDO answer
+		 * kept; the MN asks again (RS flag, its SDO resend) */
+		pl.cnt.async_late++;
+		return;
+	}
 	switch (svid) {
 	case SV_IDENT:  send_ident(); break;
 	case SV_STATUS: send_status(); break;

@@ -542,7 +542,6 @@ void mn_frame(const uint8_t *f, int len)
 #define IADDR(REG, i) (CSR_PL_ISO_##REG##0_ADDR + (i) * PL_ISO_##REG##_STRIDE)
 #define IFIELD(v, REG, F) (((v) >> PL_ISO_##REG##_##F##_OFFSET) & ((1u << PL_ISO_##REG##_##F##_SIZE) - 1))
 #define SP_WORDS (PREQ_PAYLOAD / 4)
-#define PL_MN_OWN_FRAME PL_MIN_FRAME  /* every frame send_own() sends: NMT 60, SDO <= 40 */
 #define PL_MN_SEND_NS 20000    /* send_own() building the frame + LiteEth starting it */
 #define FB_WORDS (PRES_PAYLOAD / 4)
 
@@ -651,13 +650,19 @@ static void iso_tick(void)
 	/* the MN's async frame the SoA just announced, if it still fits before the next SoC:
 	 * a firmware held up (console output) must not send into the isochronous phase, where
 	 * the gateware's frames win and its frame would be lost; it is planned again instead.
-	 * The MN's own frames (NMT commands, expedited SDO) are minimum-size frames, so the
-	 * check is for one of those plus the time to build and hand it to LiteEth, not for a
-	 * full MTU: with an MTU the async slot of a short cycle would never fit. */
+	 * The MN's own frames (NMT commands, expedited SDO) are minimum-size frames: the
+	 * engine's async gate (async_guard, one such frame) shuts that long before the next
+	 * slot, so the check is the gate's plus the time to build and hand the frame to
+	 * LiteEth (a frame the gate shuts out is lost, counted in async_blocked). */
 	uint64_t deadline = pl_iso_soc_ts_read() + pl_iso_cycle_ticks_read() -
-			    (pl_wire_ns(PL_MN_OWN_FRAME) + PL_MN_SEND_NS) /
-			    (1000000000 / CONFIG_CLOCK_FREQUENCY);
-	if (pl_iso_cycles_read() - n == iso_soc_minus_soa && pl_now() < deadline) {
+			    pl_iso_async_guard_read() -
+			    PL_MN_SEND_NS / (1000000000 / CONFIG_CLOCK_FREQUENCY);
+	/* and only if that SoA carried the plan: a ctrl write that came after the SoA had
+	 * started (firmware late) leaves the slot to whomever the older plan invited */
+	uint32_t sl = pl_iso_soa_last_read();
+	int as_planned = (uint8_t)(sl >> CSR_PL_ISO_SOA_LAST_SVID_OFFSET) == plan.svid &&
+			 (uint8_t)(sl >> CSR_PL_ISO_SOA_LAST_TARGET_OFFSET) == plan.target;
+	if (pl_iso_cycles_read() - n == iso_soc_minus_soa && pl_now() < deadline && as_planned) {
 		send_own();
 	} else if (plan.sel) {
 		mn.st.async_late++;

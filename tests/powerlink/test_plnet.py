@@ -99,7 +99,9 @@ def test_boot_to_operational(net):
     out = mn.command(f"pl mn {CYCLE_US} -r 1000 {' '.join(map(str, range(1, N + 1)))}")
     assert "role: MN" in out
     wait_for("5 CNs OPERATIONAL", lambda: all(cn_line(mn, k).get("state") == "OPERATIONAL"
-                                              for k in range(1, N + 1)), 600)
+                                              for k in range(1, N + 1)), 600,
+             detail=lambda: mn.command("pl nodes") + mn.command("pl stats") +
+             "".join(c.command("pl status") for c in cns.values()))
     st = kv(mn.command("pl stats"))
     assert st["engine"] == "on" and int(st["boot_to_operational_us"]) > 0
     for k, c in cns.items():
@@ -152,6 +154,33 @@ def test_setpoints_applied_within_one_cycle(net):
                 first_pres = cycle
                 break
     assert first_preq is not None and first_pres == first_preq + 1, (first_preq, first_pres)
+
+
+def test_late_async_reply_is_held_off_the_cycle(net):
+    """A CN firmware that answers its SoA invitation 300 us late (`pl late`, as console output
+    holds it up; the reply would start in the next cycle's isochronous phase): the firmware
+    finds the async gate shut and skips the reply (async_late), the MN invites again and the
+    SDO read completes; with `raw` the firmware sends anyway and the gateware suppresses the
+    frame (async_blocked), the MN's SDO resend gets the answer.  Meanwhile every SoC stays on
+    its slot and every frame on the hub is intact."""
+    mn, cns, pcap = net
+    n0 = len(read_pcap(pcap))
+    assert "usage: pl late" in cns[2].command("pl late 0")
+    before = kv(cns[2].command("pl status"))
+    assert cns[2].command("pl late 300") == ""
+    assert "sdo: value=400 " in mn.command("pl sdo read 2 0x1006 0", timeout=120)
+    mid = kv(cns[2].command("pl status"))
+    # (>=: after the stall the backlog may make the next invitation late as well)
+    assert int(mid["async_late"]) >= int(before["async_late"]) + 1
+    assert mid["async_blocked"] == before["async_blocked"]
+    assert cns[2].command("pl late 300 raw") == ""
+    assert "sdo: value=400 " in mn.command("pl sdo read 2 0x1006 0", timeout=120)
+    after = kv(cns[2].command("pl status"))
+    assert int(after["async_blocked"]) == int(before["async_blocked"]) + 1
+    fr = read_pcap(pcap)[n0:]
+    assert all(plf.check_fcs(f.data) for f in fr)
+    socs = [f.start for f in fr if _mtyp(f) == plf.MT_SOC]
+    assert len(socs) > 10 and {b - a for a, b in zip(socs, socs[1:])} == {CYCLE_CLK}
 
 
 def _cycles_pass(pcap, n):

@@ -13,6 +13,7 @@ from amaranth.sim import Simulator
 
 from cores.powerlink import frames
 from cores.powerlink.assist import CNAssist, MNAssist, NetTime
+from cores.powerlink.cn_responder import CN_ASYNC_GUARD
 from cores.powerlink.rmii import IFG_CLOCKS
 from cores.powerlink.tap import DibitDecoder
 from .simhelp import CLK, wire_dibits
@@ -213,6 +214,67 @@ def test_cn_mac_frame_delays_pres_and_conflict():
     assert stb == [preq1_end + 2]
     assert res == dict(preq_ok=1, preq_rejected=2, pres_sent=2, soc_seen=1, rx_frames_bad=1,
                        tx_conflicts=1, latency=(IFG_CLOCKS, p1 - preq1_end))
+
+
+def test_cn_async_gate_measured_cycle_after_soa_and_guard():
+    """The CN's async gate measures the cycle from the SoCs (smaller of the last two periods,
+    armed from the 3rd good SoC) and then lets a LiteEth frame start only after this cycle's
+    SoA and while (clocks since the SoC's first di-bit) + async_guard < cycle_clk: frames
+    before the gate is armed, right after a SoA, at the last open clock and 8.5 cycles after
+    the last SoC go out bit-exact; one before the SoA, one at the first closed clock and one in
+    a cycle whose SoC was corrupted are suppressed (nothing on the pads) and counted in
+    async_blocked.  The corrupted SoC (a 2 T period) does not change cycle_clk."""
+    T, G = 4000, CN_ASYNC_GUARD
+    dut = CNAssist()
+    rx, mac = Line(), Line()
+    soc = frames.with_fcs(frames.soc(MN_MAC))
+    bad_soc = bytearray(soc)
+    bad_soc[30] ^= 1
+    soa = frames.with_fcs(frames.soa(MN_MAC, frames.ST_OPERATIONAL, frames.SV_UNSPEC, NODE))
+    s = [10 + k * T for k in range(5)]
+    soa_end = {}
+    for k in range(5):
+        rx.add(s[k], bytes(bad_soc) if k == 3 else soc)
+        soa_end[k] = rx.add(s[k] + 1000, soa)
+    starts = [500,                      # cycle 0: gate not armed yet          -> out
+              s[2] + 500,               # cycle 2: before its SoA              -> blocked
+              soa_end[2] + 10,          # right after the SoA                  -> out
+              s[2] + T - G - 1,         # last open clock                      -> out
+              soa_end[3] + 10,          # cycle 3: its SoC was bad             -> blocked
+              s[4] + T - G,             # cycle 4: first closed clock          -> blocked
+              s[4] + 8 * T + T // 2 + 5]    # 8.5 cycles without a SoC: no cycle -> out
+    f = [frames.with_fcs(bytes([0x30 + k]) * 60) for k in range(len(starts))]
+    for st, fr in zip(starts, f):
+        mac.add(st, fr)
+    n = s[4] + 9 * T
+    opens, cyc, res = {}, {}, {}
+
+    def sample(t, ctx):
+        opens[t] = ctx.get(dut.csr.status.async_open)
+        cyc[t] = ctx.get(dut.csr.cycle_clk)
+        if t == n - 1:
+            res.update(csr_counters(ctx, dut, ("async_blocked", "tx_conflicts", "soc_seen",
+                                               "rx_frames_bad")))
+
+    pads_tx, rx_diff = bench(dut, n, rx, mac, {0: cn_setup(dut, fb_sample(1))}, sample)
+    assert rx_diff == []
+    out = (0, 2, 3, 6)
+    assert [(g.start, g.data) for g in decode(pads_tx)] == [(starts[k], f[k]) for k in out]
+    for k in out:
+        assert_raw(pads_tx, starts[k], f[k])
+    assert res == dict(async_blocked=3, tx_conflicts=0, soc_seen=4, rx_frames_bad=1)
+    # cycle_clk from the 3rd good SoC's eof (+2: eof, then registered), kept over the bad one
+    soc_eof = s[2] + 4 * (8 + 64) + 2
+    assert cyc[soc_eof - 1] == 0 and all(cyc[t] == T for t in range(soc_eof, n))
+    # the gate: closed up to the SoA's end (+2), open to the last open clock, closed from
+    # there through cycle 3 (bad SoC) and cycle 4 up to 8.5 cycle_clk after SoC 4
+    assert not any(opens[t] for t in range(soc_eof, soa_end[2] + 2))
+    assert all(opens[t] for t in range(soa_end[2] + 2, s[2] + T - G))
+    assert not any(opens[t] for t in range(s[2] + T - G, soa_end[4] + 2))
+    assert all(opens[t] for t in range(soa_end[4] + 2, s[4] + T - G))
+    assert not any(opens[t] for t in range(s[4] + T - G, s[4] + 8 * T + T // 2))
+    assert all(opens[t] for t in range(s[4] + 8 * T + T // 2, n))
+    assert CN_ASYNC_GUARD == (frames.wire_time_ns(314) + 2000) // 20
 
 
 # --- MN -------------------------------------------------------------------------------

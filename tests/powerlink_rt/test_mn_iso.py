@@ -17,6 +17,7 @@ from cores.powerlink import frames
 from cores.powerlink.cn_responder import CNNode
 from cores.powerlink.mn_iso import MNIso
 from cores.powerlink.mn_iso_regs import mn_iso_regs, SP_WORDS, FB_WORDS
+from cores.powerlink.mn_timer import MN_ASYNC_GUARD
 from cores.powerlink.rmii import IFG_CLOCKS
 from cores.powerlink.tap import DibitDecoder
 from soc.amaranth_core import component_ports
@@ -117,7 +118,7 @@ def read_all(ctx, dut):
     csr = dut.csr
     out = {k: ctx.get(getattr(csr, k)) for k in
            ("cycles", "soa_count", "soc_ts", "period", "period_min", "period_max",
-            "cycle_overrun", "tx_conflicts", "lost")}
+            "cycle_overrun", "tx_conflicts", "lost", "async_blocked")}
     for i in range(dut.n):
         p = getattr(csr, f"pres{i}")
         out[f"pres{i}"] = {f: ctx.get(getattr(p, f)) for f in ("nmt", "flags", "rs", "thr",
@@ -222,8 +223,9 @@ def test_iso_cycle_bit_exact_feedback_sampling_and_async_passthrough():
     (R + 2 + k*T, period exact), PReq payload = setpoints words with RD per slot, no PReq to
     the disabled slot, PRes -> feedback/pres registers, SoA from ctrl (sampled when the SoA
     starts: a write during the SoA applies to the next one), setpoints sampled at the PReq's
-    start, soa_count 2 clocks after the SoA's last di-bit, a LiteEth frame sent after
-    soa_count moved passes through the mux bit-exact."""
+    start, soa_count 2 clocks after the SoA's last di-bit (soa_last then holds what that
+    SoA carried), a LiteEth frame sent after soa_count moved passes through the mux
+    bit-exact."""
     R, T = 60, 3600
     net = IsoNet(3, [1, 2, 3])
     dut = net.mn
@@ -252,6 +254,8 @@ def test_iso_cycle_bit_exact_feedback_sampling_and_async_passthrough():
         if soa != state["soa"]:
             state["soa"] = soa
             state["moves"].append(t)
+            last = ctx.get(dut.csr.soa_last)
+            state.setdefault("soa_last", []).append((last["svid"], last["target"]))
             if soa == 1:
                 # async phase of cycle 1: LiteEth sends; new setpoints, SoA fields, feedback
                 mac_starts.append(t + 5)
@@ -300,6 +304,8 @@ def test_iso_cycle_bit_exact_feedback_sampling_and_async_passthrough():
     soas = [f for f in got if f.data[14] == frames.MT_SOA]
     assert moves == [f.end + 1 for f in soas]       # end = clock after the last di-bit
     assert state["moves"] == moves
+    # soa_last = what each SoA carried (SoA 3 kept cycle 2's plan: its ctrl write came late)
+    assert state["soa_last"] == [(0, 0), (frames.SV_UNSPEC, 2), (frames.SV_UNSPEC, 2)]
     assert res["cycles"] == 4 and res["soa_count"] == 3
     assert (res["period"], res["period_min"], res["period_max"]) == (T, T, T)
     assert res["soc_ts"] == TS0 + soc_starts[-1]
@@ -397,11 +403,49 @@ def test_iso_loss_threshold_deferred_soc_and_conflict():
     assert res["fb1"] == frames.pack_feedback(fbs(2))
 
 
+def test_async_gate_keeps_the_soc_on_its_slot():
+    """The async gate: a minimum-size LiteEth frame started at the last open clock (slot -
+    async_guard - 1) goes out whole and the next SoC is still exactly on its slot; one at the
+    first closed clock (slot - async_guard), one in the isochronous phase (between a PReq and
+    its PRes) and one in the slot's own clock are suppressed (nothing of them on the pads, the
+    PRes intact) and counted in async_blocked, none in tx_conflicts; every SoC period exact.
+    With run clear the gate is open."""
+    R, T, G = 40, 3000, MN_ASYNC_GUARD
+    net = IsoNet(1, [1])
+    dut = net.mn
+    slots = [R + k * T for k in range(5)]
+    f = [frames.with_fcs(bytes([0x40 + k]) * 60) for k in range(5)]
+    ev = {0: chain(setup(net, T, [(1, 1, 1)]), set_ctrl(dut, 0),
+                   set_setpoints(dut, 0, frames.pack_setpoints(sps(1)))),
+          R: set_ctrl(dut, 1), slots[4] - 1: set_ctrl(dut, 0)}
+    # cycle 3's PReq ends (free wire): SoC at slot + 2, 288 clocks, IFG, PReq 384 clocks
+    preq_end = slots[2] + 2 + 4 * (8 + 64) + IFG_CLOCKS + 4 * (8 + 88)
+    starts = [slots[1] - G - 1, slots[2] - G, preq_end + 5, slots[3], slots[4] + 600]
+    mac = Line()
+    for st, fr in zip(starts, f):
+        mac.add(st, fr)
+    n = slots[4] + 1200
+    got, pads_tx, moves, rx_diff, res = run_net(net, n, ev, mac=mac)
+    assert rx_diff == []
+    assert [g.end for g in got if g.data[14] == frames.MT_PREQ][2] == preq_end
+    socs = [g.start for g in got if g.data[14] == frames.MT_SOC]
+    assert socs == [s + 2 for s in slots[:4]]
+    macs = [(g.start, g.data) for g in got if g.port == 0 and g.data in f]
+    assert macs == [(starts[0], f[0]), (starts[4], f[4])]
+    assert_raw(pads_tx, starts[0], f[0])
+    assert len([g for g in got if g.port == 1]) == 4          # every PRes, none hit
+    assert (res["period_min"], res["period_max"]) == (T, T)
+    assert (res["cycle_overrun"], res["tx_conflicts"]) == (0, 0)
+    assert res["async_blocked"] == 3
+    assert res["ok0"] == 4 and res["miss0"] == 0
+    assert MN_ASYNC_GUARD == 4 * (8 + 64) + IFG_CLOCKS
+
+
 def test_regmap_size_and_ports():
     """n_slots 8 fits the CSR space (< 1024 words); register and port names."""
     rm = mn_iso_regs(8)
     assert rm.name == "pl_iso"
-    assert rm.csr_words == 470 < 1024
+    assert rm.csr_words == 473 < 1024
     names = [r.name for r in rm]
     assert names[:4] == ["ctrl", "cycle_ticks", "pres_timeout_ticks", "threshold"]
     for base, cnt in (("slot", 8), ("setpoints0_w", SP_WORDS), ("setpoints7_w", SP_WORDS),
