@@ -14,6 +14,13 @@ one Verilator model with one clock; every frame is in capture.pcap with its cloc
 - powerlink.soc_preq_to_pres_us: PReq end -> PRes start at the hub tap
 - powerlink.soc_boot_to_operational_ms[cns=N,cycle_us=C]: `pl mn` to all CNs OPERATIONAL
   (sim time) at that cycle
+- powerlink.cn_async_response_us[cns=N,stat=min|median|max]: SoA end -> the invited CN's
+  ASnd start at the hub tap (its firmware answering IdentRequest/StatusRequest/SDO
+  invitations), over that stable trial from `pl mn` on
+- powerlink.cn_async_unanswered[cns=N]: share of those invitations without an ASnd from the
+  invited CN right after the SoA (its answer not ready yet - e.g. the first IdentRequests
+  before it left NOT_ACTIVE, an SDO invitation before it processed the request - or skipped
+  as late: async_late / async_blocked, printed per CN)
 - powerlink.plnet_clocks_per_s: simulation speed of the 6-SoC model
 
 Usage: .venv/bin/python bench/plnet.py   (builds build/plnet-bench the first time, ~5 min)
@@ -42,7 +49,8 @@ RESPONSE_NS = 1000        # the CN assist's IdentResponse ResponseTime
 
 
 BOOT_TIMEOUT_S = 300     # wall time (the model runs ~30 k clocks/s: ~200 ms of network time)
-CASES = ((1, 1500), (3, 1500), (5, 1500), (5, 300))    # (CNs, AsyncMTU)
+# (CNs, AsyncMTU); 1400: the largest async slot with which 5 CNs fit 250 us
+CASES = ((1, 1500), (3, 1500), (5, 1500), (5, 1400), (5, 300))
 if len(sys.argv) > 1:                # e.g. `bench/plnet.py 5:300`: only those cases
     CASES = tuple(tuple(int(x) for x in a.split(":")) for a in sys.argv[1:])
 
@@ -93,14 +101,33 @@ def cn_consoles(cns):
     return [_CN_CONSOLES[k] for k in range(1, cns + 1)]
 
 
+def async_responses(frames, cns):
+    """(latencies in clocks of the invited CNs' answers, invitations without an answer in
+    their cycle) for the SoAs in ``frames`` that invited a CN."""
+    lat, unanswered = [], 0
+    for i, f in enumerate(frames):
+        d = f.data
+        if d[14] != plf.MT_SOA or d[20] == 0 or not 1 <= d[21] <= cns:
+            continue
+        nxt = frames[i + 1] if i + 1 < len(frames) else None
+        if nxt is None:
+            continue
+        if nxt.data[14] == plf.MT_ASND and nxt.data[16] == d[21]:
+            lat.append(nxt.start - f.end)
+        else:
+            unanswered += 1
+    return lat, unanswered
+
+
 def trial(mn, pcap, cycle_us, cns, mtu):
-    """Boot `cns` at cycle_us; returns (ok, jitter_ns, boot_ms, gaps) over CYCLES cycles."""
+    """Boot `cns` at cycle_us; returns (ok, jitter_ns, boot_ms, gaps, async) over CYCLES
+    cycles (async: async_responses from `pl mn` on)."""
     ids = " ".join(map(str, range(1, cns + 1)))
     n_start = len(read_pcap(pcap))
     out = mn.command(f"pl mn {cycle_us} -r {RESPONSE_NS} -m {mtu} {ids}")
     if re.search(r"^error", out, re.M):           # e.g. refused by the cycle budget
         print(f"[bench] pl mn {cycle_us}: {out.strip()}", file=sys.stderr)
-        return False, None, None, None
+        return False, None, None, None, None
     # watched in the capture, not on the console: console output holds the MN firmware up
     # (cycles it does not follow), so polling `pl nodes` would slow the boot it measures
     def operational():
@@ -117,7 +144,7 @@ def trial(mn, pcap, cycle_us, cns, mtu):
     except RuntimeError as e:          # a CN that does not finish its boot: not stable
         print(f"[bench]   cycle {cycle_us} us: {e}; MN: "
               f"{' | '.join(mn.command('pl nodes', 60).strip().splitlines())}", file=sys.stderr)
-        return False, None, None, None
+        return False, None, None, None, None
     boot_ms = boot_us / 1000
     before = {k: v for k, v in nodes(mn).items()}
     ov0 = int(kv(mn.command("pl stats"))["overruns"])
@@ -139,14 +166,16 @@ def trial(mn, pcap, cycle_us, cns, mtu):
     ov = int(st["overruns"]) - ov0
     cn_rx = [kv(c.command("pl status", 60)) for c in cn_consoles(cns)]
     print("[bench]   CN frames dropped by LiteEth (RX slots full) / async replies replaced "
-          "before an invitation, since boot of the model: " +
-          ", ".join(f"CN {k + 1} {s.get('hw_dropped')}/{s.get('async_overrun')}"
+          "before an invitation / invitations skipped late (firmware) / suppressed by the "
+          "gate, since boot of the model: " +
+          ", ".join(f"CN {k + 1} {s.get('hw_dropped')}/{s.get('async_overrun')}/"
+                    f"{s.get('async_late')}/{s.get('async_blocked')}"
                     for k, s in enumerate(cn_rx)), file=sys.stderr)
     ok = missed == 0 and jitter_ns == 0 and ov == 0 and set(periods) == {cycle_us * 50}
     print(f"[bench]   cycle {cycle_us} us: {missed} PRes missed, {ov} firmware overruns, "
           f"{st['console_missed']} cycles missed while the console printed (all runs), "
           f"SoC periods {sorted(set(periods))} clocks", file=sys.stderr)
-    return ok, jitter_ns, boot_ms, gaps
+    return ok, jitter_ns, boot_ms, gaps, async_responses(read_pcap(pcap)[n_start:], cns)
 
 
 def main():
@@ -162,14 +191,14 @@ def main():
         mn.wait_prompt(120)
         w0, c0 = time.time(), 0
         for cns, mtu in CASES:
-            best, best_jitter, gaps_best = None, None, None
+            best, best_jitter, gaps_best, async_best = None, None, None, None
             tag = f"cns={cns}" + ("" if mtu == 1500 else f",mtu={mtu}")
             for cyc in tries_us(cns, mtu):
-                ok, jitter, boot_ms, gaps = trial(mn, pcap, cyc, cns, mtu)
+                ok, jitter, boot_ms, gaps, asy = trial(mn, pcap, cyc, cns, mtu)
                 print(f"[bench] {tag} cycle={cyc} us: {'stable' if ok else 'NOT stable'} "
                       f"jitter={jitter} ns boot={boot_ms} ms", file=sys.stderr)
                 if ok:
-                    best, best_jitter, gaps_best = cyc, jitter, gaps
+                    best, best_jitter, gaps_best, async_best = cyc, jitter, gaps, asy
                     bench(f"powerlink.soc_boot_to_operational_ms[{tag},cycle_us={cyc}]",
                           boot_ms, "ms")
                     break
@@ -182,6 +211,14 @@ def main():
             if cns == N and gaps_best:
                 bench(f"powerlink.soc_preq_to_pres_us[{tag},at=tap]", max(gaps_best) * 0.02,
                       "us")
+            lat, unanswered = async_best
+            if lat:
+                lat.sort()
+                for stat, v in (("min", lat[0]), ("median", lat[len(lat) // 2]),
+                                ("max", lat[-1])):
+                    bench(f"powerlink.cn_async_response_us[{tag},stat={stat}]", v * 0.02, "us")
+                bench(f"powerlink.cn_async_unanswered[{tag}]",
+                      unanswered / (unanswered + len(lat)), "ratio")
         frames_all = read_pcap(pcap)
         c0 = frames_all[-1].start if frames_all else 0
         bench("powerlink.plnet_clocks_per_s", c0 / (time.time() - w0), "clocks/s")
