@@ -8,8 +8,8 @@ Both components sit in the RMII data path (one 50 MHz clock for PHY, MAC and cor
 
 * RX: the wire goes unchanged (same clock, no register) to LiteEth and to the assist.
 * TX: while the assist's framer sends, the pads carry its frame, otherwise LiteEth's.  The
-  framer defers to ``pads.crs_dv | mac.tx_en`` and keeps the 48-clock IFG after it, so it
-  never cuts into a LiteEth frame.  LiteEth cannot be held back (RMII has no backpressure):
+  framer defers to ``pads.crs_dv`` and to a LiteEth frame that reaches the pads, and keeps
+  the 48-clock IFG after either, so it never cuts into a LiteEth frame.  LiteEth cannot be held back (RMII has no backpressure):
   a LiteEth frame that starts while the assist's frame is on the pads, or in the clock right
   after it (the frames would merge on the wire), is counted in ``tx_conflicts`` and suppressed
   until LiteEth's ``tx_en`` falls.  The assist's frame wins; LiteEth's is lost.
@@ -33,12 +33,11 @@ from . import frames
 from .assist_regs import cn_assist_regs, mn_assist_regs
 from .cn_responder import CNResponder
 from .pdo import Setpoints, Feedback, byte_mux
-from .rmii import RMIIRx, RMIITx, RMIISignature
+from .rmii import CLK_NS, RMIIRx, RMIITx, RMIISignature
 
 __all__ = ["CNAssist", "MNAssist", "NetTime", "SOC_LEN"]
 
 SOC_LEN = 36        # SoC bytes before padding (frames.soc)
-CLK_NS = 20         # 50 MHz
 
 
 def _tx_mux(m, pads, mac, tx, conflicts, gate=None):

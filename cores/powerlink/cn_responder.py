@@ -20,13 +20,12 @@ from amaranth.lib.wiring import In, Out
 
 from . import frames
 from .pdo import Setpoints, Feedback, byte_mux, rx_header
-from .rmii import OnRMII, RxBytesSignature, TxByte
+from .rmii import CLK_NS, OnRMII, RxBytesSignature, TxByte
 
 __all__ = ["CNResponder", "CNNode", "CN_ASYNC_GUARD"]
 
 _PRES_LEN = frames.HDR + frames.PRES_PAYLOAD        # 168 bytes, no padding needed
 _PREQ_MIN = frames.HDR + frames.PREQ_PAYLOAD + 4     # 88 bytes on the wire incl. FCS
-CLK_NS = 20
 # Async guard of a CN: its largest async frame (AsyncMTU 300 + 14 header bytes, what it
 # reports in IdentResponse) with its IFG, plus 2 us for twice the way to the MN and back
 # (hub, PHYs, cable): a reply started at the last open clock is off the MN's wire before the

@@ -14,7 +14,7 @@ service id/target from ``ctrl``).  The firmware keeps NMT, SDO and the async pha
 its async frame through LiteEth after ``soa_count`` moved and reads feedback/status then.
 
 TX mux, deference and ``tx_conflicts`` as in :mod:`.assist`: our framer defers to
-``pads.crs_dv | mac.tx_en``; a LiteEth frame starting during our frame is suppressed.  The
+``pads.crs_dv`` and to a LiteEth frame on the pads; a LiteEth frame starting during our frame is suppressed.  The
 async gate (``async_guard``, ``async_blocked``) also suppresses a LiteEth frame that would
 start in the isochronous phase or so close to the next slot that it would delay the SoC: a
 late firmware (console output) loses its frame, not the cycle its timing.  A frame longer

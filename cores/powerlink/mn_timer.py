@@ -28,13 +28,12 @@ from amaranth.lib.wiring import In, Out
 
 from . import frames
 from .pdo import Setpoints, Feedback, byte_mux, rx_header
-from .rmii import OnRMII, RxBytesSignature, TxByte
+from .rmii import CLK_NS, OnRMII, RxBytesSignature, TxByte
 
 __all__ = ["MNTimer", "MNNode", "MN_ASYNC_GUARD"]
 
 _SOC_LEN, _PREQ_LEN, _SOA_LEN = 36, frames.HDR + frames.PREQ_PAYLOAD, 23
 _PRES_MIN = frames.HDR + frames.PRES_PAYLOAD + 4
-CLK_NS = 20     # RMII: 50 MHz
 # Async guard of the MN's own frames (NMT commands, expedited SDO: minimum-size frames): the
 # wire time of one such frame with its IFG, so one started at the last open clock ends in
 # time for the SoC on its slot.

@@ -17,9 +17,10 @@ from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
 __all__ = ["RMIISignature", "RxBytesSignature", "TxByte", "RMIIRx", "RMIITx", "OnRMII",
-           "crc32_dibit", "IFG_CLOCKS", "CRC_RESIDUE"]
+           "crc32_dibit", "IFG_CLOCKS", "CRC_RESIDUE", "CLK_NS"]
 
 IFG_CLOCKS = 48             # 96 bit times at 2 bits per clock
+CLK_NS = 20                 # one clock of the 50 MHz RMII reference
 CRC_POLY = 0xEDB88320       # IEEE 802.3 CRC-32, reflected (LSB first, as the bits go out)
 CRC_RESIDUE = 0xDEBB20E3    # register after data+FCS of a good frame (no final inversion)
 MAX_LEN = 2047              # byte counters are 11 bit; longer frames are counted as bad

@@ -89,7 +89,6 @@ static void assist_sync(void)
 			(uint32_t)(rs_count() & 7) << CSR_PL_CN_PRES_PRRS_OFFSET;
 	if (pres != pres_w)
 		pl_cn_pres_write(pres_w = pres);
-
 	if (ctrl != ctrl_w)
 		pl_cn_ctrl_write(ctrl_w = ctrl);
 }

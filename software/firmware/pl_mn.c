@@ -18,7 +18,7 @@ static uint8_t tx[200];
 static void iso_stop(void);
 #endif
 static unsigned int rr;               /* round-robin start for the async slot */
-static struct mn_cn *awaiting;
+static struct mn_cn *awaiting;        /* CN whose PRes we wait for (inside a cycle) */
 static unsigned int mn_shell_seen;     /* shell_activity at the last cycle the MN followed */
 
 /* n cycles not followed: the console's fault if the shell moved since the last cycle (a
@@ -31,7 +31,7 @@ static void cycles_missed(uint32_t n)
 	else
 		mn.st.overruns += n;
 	mn_shell_seen = shell_activity;
-}        /* CN whose PRes we wait for (inside a cycle) */
+}
 
 enum { SDO_IDLE, SDO_INIT_SENT, SDO_INITRESP_SENT, SDO_READY, SDO_CMD_SENT };
 /* Generous: in the multi-process sim each node has its own simulated clock, and a CN starved
