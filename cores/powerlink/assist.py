@@ -2,11 +2,14 @@
 
 Both components sit in the RMII data path (one 50 MHz clock for PHY, MAC and cores)::
 
-    pads.crs_dv/rxd ──┬──────────────────────────────> mac.crs_dv/rxd   (LiteEth sees all)
+    pads.crs_dv/rxd ──┬─────────────────────> RxFilter ──> mac.crs_dv/rxd  (delayed 64 clocks)
                       └──> RMIIRx ──> core ──> RMIITx ──┐
     pads.tx_en/txd  <──── mux (ours while our tx_en) <──┴── mac.tx_en/txd (LiteEth's TX)
 
-* RX: the wire goes unchanged (same clock, no register) to LiteEth and to the assist.
+* RX: the assist gets the wire as it is.  LiteEth gets it through :class:`~.rxfilter.RxFilter`
+  (CNAssist, MNIso; register ``rx_filter``): delayed by 64 clocks, without the frames the
+  firmware would only throw away (the PRes the engine collects, the other CNs' PReqs), so
+  they cannot fill LiteEth's RX slots while the firmware is held up.  MNAssist: unchanged.
 * TX: while the assist's framer sends, the pads carry its frame, otherwise LiteEth's.  The
   framer defers to ``pads.crs_dv`` and to a LiteEth frame that reaches the pads, and keeps
   the 48-clock IFG after either, so it never cuts into a LiteEth frame.  LiteEth cannot be held back (RMII has no backpressure):
@@ -25,7 +28,7 @@ exact clock grid; the firmware MN sends PReq/SoA/async frames through LiteEth af
 Ports other than ``csr`` are plain signals (``feedback``/``setpoints`` are the PDO layouts of
 :mod:`.pdo`, one port each after flattening), as :mod:`soc.amaranth_core` needs them.
 """
-from amaranth.hdl import C, Module, Signal, Cat, Mux
+from amaranth.hdl import C, Const, Module, Signal, Cat, Mux
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
@@ -33,15 +36,17 @@ from . import frames
 from .assist_regs import cn_assist_regs, mn_assist_regs
 from .cn_responder import CNResponder
 from .pdo import Setpoints, Feedback, byte_mux
-from .rmii import CLK_NS, RMIIRx, RMIITx, RMIISignature
+from .rmii import CLK_NS, RMIIRx, RMIITx, RMIISignature, RxBytesSignature
+from .rxfilter import RxFilter
 
 __all__ = ["CNAssist", "MNAssist", "NetTime", "SOC_LEN"]
 
 SOC_LEN = 36        # SoC bytes before padding (frames.soc)
 
 
-def _tx_mux(m, pads, mac, tx, conflicts, gate=None):
-    """Pads TX = our framer while its tx_en, else LiteEth; RX pass-through; deference.
+def _tx_mux(m, pads, mac, tx, conflicts, gate=None, rx_through=True):
+    """Pads TX = our framer while its tx_en, else LiteEth; RX pass-through (unless
+    ``rx_through`` is False: the caller drives ``mac.crs_dv``/``rxd``); deference.
 
     ``gate``: optional ``(open, count)``; a LiteEth frame that starts while ``open`` is low
     (outside the async phase) is suppressed like a conflict and counted in ``count``."""
@@ -67,23 +72,34 @@ def _tx_mux(m, pads, mac, tx, conflicts, gate=None):
         mac_pass.eq(mac.tx_en & ~blocked & ~hit & ~shut),
         pads.tx_en.eq(tx.tx_en | mac_pass),
         pads.txd.eq(Mux(tx.tx_en, tx.txd, Mux(mac_pass, mac.txd, 0))),
-        mac.crs_dv.eq(pads.crs_dv), mac.rxd.eq(pads.rxd),
         tx.crs.eq(pads.crs_dv | mac_pass),     # a suppressed MAC frame holds nothing up
     ]
+    if rx_through:
+        m.d.comb += [mac.crs_dv.eq(pads.crs_dv), mac.rxd.eq(pads.rxd)]
 
 
-def _phy_core(m, comp, core, conflicts, gate=None):
+def _phy_core(m, comp, core, conflicts, gate, rx_filter, own_mac):
     """RMII RX/TX around ``core`` (rx in, tx out, tx_en back) on ``comp``'s pads, with the
-    TX mux toward LiteEth's ``mac`` (``gate`` as :func:`_tx_mux`); returns the RX deframer
-    (its counters, bytes)."""
+    TX mux toward LiteEth's ``mac`` (``gate`` as :func:`_tx_mux`) and LiteEth's RX through
+    an :class:`~.rxfilter.RxFilter` controlled by the ``rx_filter`` register (fields
+    ``pres``, ``unicast``; ``own_mac`` 48 bit) counting into ``comp.csr.rx_filtered``;
+    returns the RX deframer (its counters, bytes)."""
     m.submodules.rx = rx = RMIIRx()
     m.submodules.tx = tx = RMIITx()
+    m.submodules.filt = filt = RxFilter()
     m.submodules.core = core
-    m.d.comb += [rx.crs_dv.eq(comp.pads.crs_dv), rx.rxd.eq(comp.pads.rxd),
-                 core.tx_en.eq(tx.tx_en)]
+    pads = comp.pads
+    m.d.comb += [rx.crs_dv.eq(pads.crs_dv), rx.rxd.eq(pads.rxd),
+                 core.tx_en.eq(tx.tx_en),
+                 filt.crs_dv.eq(pads.crs_dv), filt.rxd.eq(pads.rxd),
+                 filt.drop_pres.eq(rx_filter.pres), filt.drop_unicast.eq(rx_filter.unicast),
+                 filt.own_mac.eq(own_mac),
+                 comp.mac.crs_dv.eq(filt.mac_crs_dv), comp.mac.rxd.eq(filt.mac_rxd)]
+    m.d.comb += [getattr(filt.rx, n).eq(getattr(rx.rx, n)) for n in RxBytesSignature().members]
     wiring.connect(m, rx.rx, core.rx)
     wiring.connect(m, core.tx, tx.i)
-    _tx_mux(m, comp.pads, comp.mac, tx, conflicts, gate)
+    _tx_mux(m, pads, comp.mac, tx, conflicts, gate, rx_through=False)
+    _count32(m, filt.filtered, comp.csr.rx_filtered)
     return rx
 
 
@@ -150,12 +166,16 @@ class CNAssist(wiring.Component):
         m = Module()
         csr = self.csr
         core = self.core
-        rx = _phy_core(m, self, core, csr.tx_conflicts, (core.async_open, csr.async_blocked))
+        own = Cat(Const(int.from_bytes(self.core.mac_prefix, "little"), 40), csr.ctrl.node_id)
+        rx = _phy_core(m, self, core, csr.tx_conflicts, (core.async_open, csr.async_blocked),
+                       csr.rx_filter, own)
 
         m.d.comb += [core.enable.eq(csr.ctrl.enable), core.node_id.eq(csr.ctrl.node_id),
                      csr.cycle_clk.eq(core.cycle_clk),
                      core.async_guard_ticks.eq(csr.async_guard),
                      csr.status.async_open.eq(core.async_open),
+                     csr.soa_last.svid.eq(core.soa_svid),
+                     csr.soa_last.target.eq(core.soa_target),
                      core.nmt_status.eq(csr.pres.nmt_status),
                      core.pres_flags.eq(csr.pres.flags), core.pres_prrs.eq(csr.pres.prrs),
                      core.pdo_version.eq(csr.pres.pdo_version),

@@ -7,7 +7,7 @@ from ..regmap import Field, Reg, RegisterMap
 from . import frames
 from .cn_responder import CN_ASYNC_GUARD
 
-__all__ = ["cn_assist_regs", "mn_assist_regs", "soc_period_regs"]
+__all__ = ["cn_assist_regs", "mn_assist_regs", "soc_period_regs", "rx_filter_regs"]
 
 
 def _counter(name, desc):
@@ -17,6 +17,20 @@ def _counter(name, desc):
 _CONFLICTS = ("LiteEth frames that started while (or one clock after) the assist's own frame "
               "was on the pads: the assist's frame wins, the rest of the MAC's frame is "
               "suppressed until its tx_en falls (the MAC's frame is lost)")
+
+
+def rx_filter_regs(own):
+    """The LiteEth RX filter's registers (:class:`~.rxfilter.RxFilter`), common to the CN
+    assist and the MN engine; ``own``: what this node's own MAC is."""
+    return [
+        Reg("rx_filter", "rw", (
+            Field("pres", 1, "1: PRes frames (multicast 01:11:1E:00:00:02) do not reach LiteEth"),
+            Field("unicast", 1, f"1: unicast frames to another MAC than {own} do not reach "
+                                "LiteEth (the other CNs' PReqs on a hub)"),
+        ), "LiteEth RX filter, taken per frame at its destination MAC; LiteEth gets every "
+           "frame 64 clocks (1.28 us) after the pads, filtered or not"),
+        _counter("rx_filtered", "frames the RX filter kept from LiteEth"),
+    ]
 
 
 def cn_assist_regs():
@@ -68,6 +82,12 @@ def cn_assist_regs():
         _counter("async_blocked", "LiteEth frames suppressed by the async gate (a reply that "
                                   "would have started before this cycle's SoA or too close to "
                                   "the next SoC): the frame is lost, the MN asks again"),
+        Reg("soa_last", "ro", (
+            Field("svid", 8, "RequestedServiceID of the last good SoA"),
+            Field("target", 8, "RequestedServiceTarget of the last good SoA"),
+        ), "the last SoA's invitation, from the clock the async gate sees that SoA: the "
+           "firmware answers a SoA it read from LiteEth only if it is still this one"),
+        *rx_filter_regs("prefix + ctrl.node_id"),
     ], desc="POWERLINK CN assist: PRes auto-response on the RMII pins beside LiteEth.")
 
 

@@ -52,6 +52,9 @@ class CNResponder(wiring.Component):
     SoA since that SoC) and while the clocks since the SoC's first di-bit plus
     ``async_guard_ticks`` stay below ``cycle_clk``: a reply to a SoA that the firmware got
     to late is held off the next isochronous phase.  Otherwise (no cycle) it is open.
+    ``soa_svid``/``soa_target``: RequestedServiceID/Target of the last good SoA, from the
+    clock the gate sees it on: a firmware that reads a SoA from LiteEth a cycle late can tell
+    that it is no longer the current one (its invitation may be another node's slot now).
 
     Data: ``feedback`` in (12 x position/velocity/displacement/current/status, from
     MyoControl's registers), ``setpoints`` out + ``setpoints_stb``; ``sample_stb`` pulses when
@@ -80,6 +83,7 @@ class CNResponder(wiring.Component):
             "pres_prrs": In(8), "pdo_version": In(8),
             "async_guard_ticks": In(16, init=CN_ASYNC_GUARD),
             "async_open": Out(1), "cycle_clk": Out(32),
+            "soa_svid": Out(8), "soa_target": Out(8),
             "feedback": In(Feedback),
             "setpoints": Out(Setpoints), "setpoints_stb": Out(1), "sample_stb": Out(1),
             "preq_ok": Out(16), "preq_rejected": Out(16), "pres_sent": Out(16),
@@ -93,7 +97,8 @@ class CNResponder(wiring.Component):
 
         # --- receive: header fields by byte index, payload into a shift register ---
         eth_ok, hdr_rx, stage = rx_header(m, rx, {"mtyp": (14, 1), "dst": (15, 1),
-                                                  "flags": (18, 1), "size": (22, 2)},
+                                                  "flags": (18, 1), "svid": (20, 1),
+                                                  "target": (21, 1), "size": (22, 2)},
                                           frames.PREQ_PAYLOAD)
         mtyp, dst, flags, size = (hdr_rx[k] for k in ("mtyp", "dst", "flags", "size"))
 
@@ -142,7 +147,8 @@ class CNResponder(wiring.Component):
         with m.Elif(since_soc != sat):
             m.d.sync += since_soc.eq(since_soc + 1)
         with m.If(rx.eof & rx.fcs_ok & eth_ok & (mtyp == frames.MT_SOA)):
-            m.d.sync += soa_seen.eq(1)
+            m.d.sync += [soa_seen.eq(1), self.soa_svid.eq(hdr_rx["svid"]),
+                         self.soa_target.eq(hdr_rx["target"])]
         cyc = self.cycle_clk
         m.d.comb += cyc.eq(Mux((p0 == 0) | (p1 == 0), 0, Mux(p0 < p1, p0, p1)))
         # out of the cycle 8.5 cycles after the last good SoC (the firmware's loss-of-SoC

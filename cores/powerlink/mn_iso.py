@@ -20,7 +20,7 @@ start in the isochronous phase or so close to the next slot that it would delay 
 late firmware (console output) loses its frame, not the cycle its timing.  A frame longer
 than the guard can still hold the SoC back (counted in ``cycle_overrun``).
 """
-from amaranth.hdl import Module, Signal, Cat
+from amaranth.hdl import Const, Module, Signal, Cat
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
@@ -72,7 +72,9 @@ class MNIso(wiring.Component):
         m = Module()
         csr, n = self.csr, self.n
         core = self.core
-        rx = _phy_core(m, self, core, csr.tx_conflicts, (core.async_open, csr.async_blocked))
+        own = int.from_bytes(self.core.mac_prefix + bytes([frames.NODE_MN]), "little")
+        rx = _phy_core(m, self, core, csr.tx_conflicts, (core.async_open, csr.async_blocked),
+                       csr.rx_filter, Const(own, 48))
 
         # --- configuration
         m.d.comb += [core.run.eq(csr.ctrl.run), core.soa_svid.eq(csr.ctrl.soa_svid),

@@ -13,7 +13,7 @@ words of all slots are consecutive: word k of slot i is at ``setpoints0_w0`` +
 """
 from ..regmap import Field, Reg, RegisterMap
 from . import frames
-from .assist_regs import soc_period_regs
+from .assist_regs import rx_filter_regs, soc_period_regs
 from .mn_timer import MN_ASYNC_GUARD
 
 __all__ = ["mn_iso_regs", "SP_WORDS", "FB_WORDS"]
@@ -124,6 +124,7 @@ def mn_iso_regs(n_slots):
             Field("target", 8, "RequestedServiceTarget the last SoA carried"),
         ), "the last SoA's invitation, taken when it started: a firmware that wrote ctrl "
            "too late for that SoA sees here that the async slot is not the one it planned"),
+        *rx_filter_regs("the MN's (prefix + 240)"),
     ]
     return RegisterMap("pl_iso", regs, desc="POWERLINK MN isochronous engine: SoC on an exact "
                        "clock grid, one PReq per enabled slot, PRes collection with timeout "

@@ -28,8 +28,11 @@ static void counters(void)
 	       (unsigned)c->sdo_seq_errors, (unsigned)c->sdo_resent, (unsigned)c->sdo_duplicates,
 	       (unsigned)c->soc_lost, (unsigned)c->async_overrun, (unsigned)c->injected_drops);
 #ifdef CSR_PL_CN_BASE
-	printf("async_late=%u async_blocked=%u\n", (unsigned)c->async_late,
-	       (unsigned)pl_cn_async_blocked_read());
+	printf("async_late=%u async_blocked=%u rx_filtered=%u\n", (unsigned)c->async_late,
+	       (unsigned)pl_cn_async_blocked_read(), (unsigned)pl_cn_rx_filtered_read());
+#endif
+#ifdef CSR_PL_ISO_BASE
+	printf("rx_filtered=%u\n", (unsigned)pl_iso_rx_filtered_read());
 #endif
 }
 

@@ -75,6 +75,16 @@ static int async_open(void)
 	return (pl_cn_status_read() >> CSR_PL_CN_STATUS_ASYNC_OPEN_OFFSET) & 1;
 }
 
+/* Is this SoA (read from LiteEth) still the last one on the wire?  A firmware held up for
+ * more than a cycle reads an old SoA while the next cycle's async phase is open: its
+ * invitation may be another node's slot by now. */
+static int soa_current(uint8_t svid, uint8_t target)
+{
+	uint32_t v = pl_cn_soa_last_read();
+	return (uint8_t)(v >> CSR_PL_CN_SOA_LAST_SVID_OFFSET) == svid &&
+	       (uint8_t)(v >> CSR_PL_CN_SOA_LAST_TARGET_OFFSET) == target;
+}
+
 void cn_assist_off(void)
 {
 	pl_cn_ctrl_write(ctrl_w = 0);   /* silent at once: a stopped node must not answer */
@@ -91,12 +101,21 @@ static void assist_sync(void)
 		pl_cn_pres_write(pres_w = pres);
 	if (ctrl != ctrl_w)
 		pl_cn_ctrl_write(ctrl_w = ctrl);
+	/* after ctrl (its node_id is the filter's own MAC): the other CNs' PRes and PReqs stay
+	 * out of LiteEth's RX slots, which a firmware held up by the console would find full */
+	static int filter_on;
+	if (!filter_on) {
+		pl_cn_rx_filter_write(1u << CSR_PL_CN_RX_FILTER_PRES_OFFSET |
+				      1u << CSR_PL_CN_RX_FILTER_UNICAST_OFFSET);
+		filter_on = 1;
+	}
 }
 #define PRES_BY_GATEWARE assist_on()
 #else
 #define PRES_BY_GATEWARE 0
 static void assist_sync(void) {}
 static int async_open(void) { return 1; }
+static int soa_current(uint8_t svid, uint8_t target) { (void)svid; (void)target; return 1; }
 void cn_assist_off(void) {}
 #endif
 
@@ -280,9 +299,9 @@ static void on_soa(const uint8_t *f)
 		raw = pl.late_raw;
 		pl.late_us = 0;
 	}
-	if (svid != SV_NONE && !raw && !async_open()) {
-		/* a reply now would run into the next cycle: skipped, the queued SDO answer
-		 * kept; the MN asks again (RS flag, its SDO resend) */
+	if (svid != SV_NONE && !raw && (!async_open() || !soa_current(svid, target))) {
+		/* a reply now would run into the next cycle, or this SoA is an old one: skipped,
+		 * the queued SDO answer kept; the MN asks again (RS flag, its SDO resend) */
 		pl.cnt.async_late++;
 		return;
 	}

@@ -549,11 +549,20 @@ static uint32_t iso_soa, iso_ok[MN_MAX_CNS], iso_miss[MN_MAX_CNS];
 static uint32_t iso_soc_minus_soa;     /* cycles - soa_count between cycles (a stopped run
 					* can leave a SoC without its SoA) */
 
+/* LiteEth's RX filter: PRes only while the engine collects them (then they would just fill
+ * the RX slots, and a firmware held up by the console would find no slot for a CN's ASnd) */
+static void rx_filter(int pres)
+{
+	pl_iso_rx_filter_write((uint32_t)pres << CSR_PL_ISO_RX_FILTER_PRES_OFFSET |
+			       1u << CSR_PL_ISO_RX_FILTER_UNICAST_OFFSET);
+}
+
 static void iso_stop(void)
 {
 	pl_iso_ctrl_write(0);
 	mn.hw_soc = 0;
 	pl_eth_ignore = 0;
+	rx_filter(0);
 }
 
 static void iso_ctrl(int run)
@@ -633,6 +642,7 @@ static void iso_start(void)
 	iso_ctrl(1);
 	mn.hw_soc = 1;
 	pl_eth_ignore = 1 << MT_PRES;      /* the engine collects them */
+	rx_filter(1);
 }
 
 static void iso_tick(void)

@@ -18,15 +18,16 @@ WORK = os.path.join(REPO, "build", "pl-test")
 CYCLE_US = 5000
 
 
-def wait_for(what, fn, timeout, detail=None):
-    """Polls fn() until it returns a true value; fails naming `what` after timeout seconds."""
+def wait_for(what, fn, timeout, detail=None, interval=1.0):
+    """Polls fn() every ``interval`` seconds until it returns a true value; fails naming
+    `what` after timeout seconds."""
     deadline = time.time() + timeout
     last = None
     while time.time() < deadline:
         last = fn()
         if last:
             return last
-        time.sleep(1.0)
+        time.sleep(interval)
     pytest.fail(f"timeout ({timeout} s) waiting for {what}; last: {last!r} "
                 f"{detail() if detail else ''}")
 
@@ -39,6 +40,12 @@ def kv(text):
 def cn_line(mn, cn):
     m = re.search(rf"^cn {cn}: (.*)$", mn.cmd("pl nodes"), re.M)
     return kv(m.group(1)) if m else {}
+
+
+def cn_lines(mn):
+    """{node id: key=value pairs} of every CN line of one `pl nodes` (one console command:
+    each one holds the MN firmware up for a few cycles)."""
+    return {int(k): kv(v) for k, v in re.findall(r"^cn (\d+): (.*)$", mn.cmd("pl nodes"), re.M)}
 
 
 @pytest.fixture(scope="session")

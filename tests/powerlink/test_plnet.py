@@ -19,7 +19,7 @@ from cores.powerlink.pcap import read_pcap
 from soc.base import REPO
 from soc.console import Console
 
-from .conftest import cn_line, kv, wait_for
+from .conftest import cn_line, cn_lines, kv, wait_for
 
 BUILD = os.path.join(REPO, "build", "plnet-test")
 N = 5
@@ -88,8 +88,8 @@ def test_cycle_budget_and_response_time_refusals(net):
     assert "error: unknown option '-x'" in mn.command("pl mn 1000 -x 5 1")
     # a cycle planned for 500 ns responses: every CN (ResponseTime 1000 ns) is refused
     mn.command(f"pl mn 2000 -r 500 {' '.join(map(str, range(1, N + 1)))}")
-    wait_for("all CNs refused", lambda: all(cn_line(mn, k).get("step") == "refused"
-                                             for k in range(1, N + 1)), 120)
+    wait_for("all CNs refused", lambda: [v.get("step") for v in cn_lines(mn).values()] ==
+             ["refused"] * N, 120, interval=3.0)
 
 
 def test_boot_to_operational(net):
@@ -98,10 +98,12 @@ def test_boot_to_operational(net):
         assert re.search(rf"^node: {k}$", c.command("pl status"), re.M)   # from the strap
     out = mn.command(f"pl mn {CYCLE_US} -r 1000 {' '.join(map(str, range(1, N + 1)))}")
     assert "role: MN" in out
-    wait_for("5 CNs OPERATIONAL", lambda: all(cn_line(mn, k).get("state") == "OPERATIONAL"
-                                              for k in range(1, N + 1)), 600,
+    # polled every 3 s with one `pl nodes`: console output holds the MN firmware up (the
+    # simulated UART is cycle-accurate), and a test that asks all the time slows the boot
+    wait_for("5 CNs OPERATIONAL", lambda: [v.get("state") for v in cn_lines(mn).values()] ==
+             ["OPERATIONAL"] * N, 600, interval=3.0,
              detail=lambda: mn.command("pl nodes") + mn.command("pl stats") +
-             "".join(c.command("pl status") for c in cns.values()))
+             mn.command("pl status") + "".join(c.command("pl status") for c in cns.values()))
     st = kv(mn.command("pl stats"))
     assert st["engine"] == "on" and int(st["boot_to_operational_us"]) > 0
     for k, c in cns.items():
@@ -203,10 +205,11 @@ def test_lost_cn_detected_within_threshold_and_reboots(net):
     last = max(i for i, f in enumerate(fr) if _mtyp(f) == plf.MT_PRES and f.data[16] == 4)
     unanswered = [f for f in fr[last:] if _mtyp(f) == plf.MT_PREQ and f.data[15] == 4]
     assert len(unanswered) == 3, len(unanswered)
-    assert all(cn_line(mn, k).get("state") == "OPERATIONAL" for k in (1, 2, 3, 5))
+    lines = cn_lines(mn)
+    assert all(lines[k].get("state") == "OPERATIONAL" for k in (1, 2, 3, 5))
     assert "NOT_ACTIVE" in cns[4].command("pl node 4")
-    wait_for("CN 4 OPERATIONAL again", lambda: cn_line(mn, 4).get("state") == "OPERATIONAL"
-             and cn_line(mn, 4).get("boots") == "2", 300)
+    wait_for("CN 4 OPERATIONAL again", lambda: (lambda c4: c4.get("state") == "OPERATIONAL"
+             and c4.get("boots") == "2")(cn_line(mn, 4)), 300, interval=3.0)
 
 
 def test_capture_dissects_clean(net):

@@ -15,6 +15,7 @@ from cores.powerlink import frames
 from cores.powerlink.assist import CNAssist, MNAssist, NetTime
 from cores.powerlink.cn_responder import CN_ASYNC_GUARD
 from cores.powerlink.rmii import IFG_CLOCKS
+from cores.powerlink.rxfilter import DELAY
 from cores.powerlink.tap import DibitDecoder
 from .simhelp import CLK, wire_dibits
 
@@ -42,8 +43,10 @@ class Line:
 
 def bench(dut, n, rx, mac, events=None, sample=None):
     """Run ``n`` clocks; returns the pads' TX per clock [(en, d)] and the clocks at which the
-    RX on the mac side differed from the pads (must be none)."""
+    RX on the mac side differed from the pads (must be none): the same clock for MNAssist,
+    rxfilter.DELAY clocks later behind the RX filter (CNAssist; filter off by default)."""
     events = events or {}
+    delay = DELAY if hasattr(dut.csr, "rx_filter") else 0
     pads_tx, rx_diff = [], []
 
     async def tb(ctx):
@@ -57,7 +60,7 @@ def bench(dut, n, rx, mac, events=None, sample=None):
             if t in events:
                 events[t](ctx)
             pads_tx.append((ctx.get(dut.pads.tx_en), ctx.get(dut.pads.txd)))
-            if (ctx.get(dut.mac.crs_dv), ctx.get(dut.mac.rxd)) != rx.get(t):
+            if (ctx.get(dut.mac.crs_dv), ctx.get(dut.mac.rxd)) != rx.get(t - delay):
                 rx_diff.append(t)
             if sample:
                 sample(t, ctx)
@@ -223,19 +226,23 @@ def test_cn_async_gate_measured_cycle_after_soa_and_guard():
     before the gate is armed, right after a SoA, at the last open clock and 8.5 cycles after
     the last SoC go out bit-exact; one before the SoA, one at the first closed clock and one in
     a cycle whose SoC was corrupted are suppressed (nothing on the pads) and counted in
-    async_blocked.  The corrupted SoC (a 2 T period) does not change cycle_clk."""
+    async_blocked.  The corrupted SoC (a 2 T period) does not change cycle_clk.  soa_last
+    holds each SoA's invitation from the clock the gate opens on it."""
     T, G = 4000, CN_ASYNC_GUARD
     dut = CNAssist()
     rx, mac = Line(), Line()
     soc = frames.with_fcs(frames.soc(MN_MAC))
     bad_soc = bytearray(soc)
     bad_soc[30] ^= 1
-    soa = frames.with_fcs(frames.soa(MN_MAC, frames.ST_OPERATIONAL, frames.SV_UNSPEC, NODE))
+    # each cycle's SoA invites someone else (soa_last follows them)
+    inv = [(frames.SV_UNSPEC, NODE), (0x02, 9), (0x01, NODE),   # StatusRequest, IdentRequest
+           (frames.SV_UNSPEC, 240), (0x05, 4)]                   # SDO
     s = [10 + k * T for k in range(5)]
     soa_end = {}
     for k in range(5):
         rx.add(s[k], bytes(bad_soc) if k == 3 else soc)
-        soa_end[k] = rx.add(s[k] + 1000, soa)
+        soa_end[k] = rx.add(s[k] + 1000, frames.with_fcs(frames.soa(
+            MN_MAC, frames.ST_OPERATIONAL, *inv[k])))
     starts = [500,                      # cycle 0: gate not armed yet          -> out
               s[2] + 500,               # cycle 2: before its SoA              -> blocked
               soa_end[2] + 10,          # right after the SoA                  -> out
@@ -249,9 +256,13 @@ def test_cn_async_gate_measured_cycle_after_soa_and_guard():
     n = s[4] + 9 * T
     opens, cyc, res = {}, {}, {}
 
+    lasts = {}
+
     def sample(t, ctx):
         opens[t] = ctx.get(dut.csr.status.async_open)
         cyc[t] = ctx.get(dut.csr.cycle_clk)
+        last = ctx.get(dut.csr.soa_last)
+        lasts[t] = (last["svid"], last["target"])
         if t == n - 1:
             res.update(csr_counters(ctx, dut, ("async_blocked", "tx_conflicts", "soc_seen",
                                                "rx_frames_bad")))
@@ -274,6 +285,12 @@ def test_cn_async_gate_measured_cycle_after_soa_and_guard():
     assert all(opens[t] for t in range(soa_end[4] + 2, s[4] + T - G))
     assert not any(opens[t] for t in range(s[4] + T - G, s[4] + 8 * T + T // 2))
     assert all(opens[t] for t in range(s[4] + 8 * T + T // 2, n))
+    # soa_last: each SoA's invitation from the clock the gate opens on it (SoA end + 2)
+    assert lasts[soa_end[0] + 1] == (0, 0)
+    for k in range(5):
+        assert lasts[soa_end[k] + 2] == inv[k]
+        if k:
+            assert lasts[soa_end[k] + 1] == inv[k - 1]
     assert CN_ASYNC_GUARD == (frames.wire_time_ns(314) + 2000) // 20
 
 

@@ -19,6 +19,7 @@ from cores.powerlink.mn_iso import MNIso
 from cores.powerlink.mn_iso_regs import mn_iso_regs, SP_WORDS, FB_WORDS
 from cores.powerlink.mn_timer import MN_ASYNC_GUARD
 from cores.powerlink.rmii import IFG_CLOCKS
+from cores.powerlink.rxfilter import DELAY
 from cores.powerlink.tap import DibitDecoder
 from soc.amaranth_core import component_ports
 from .simhelp import CLK, wire_dibits
@@ -73,10 +74,11 @@ def run_net(net, n, events, mac=None, on_clock=None):
     """Run ``n`` clocks.  ``events``: {clock: fn(ctx)}; ``on_clock(t, ctx, mac)`` each clock
     after the inputs are set (may schedule LiteEth frames).  Returns the frames on the wire
     (pads' TX: port 0, pads' RX = the CNs: port 1, sorted by start), the pads' TX per clock, the clocks at which soa_count moved, and the clocks at
-    which the mac side's RX differed from the pads' (must be none)."""
+    which the mac side's RX differed from the pads' DELAY clocks earlier (the RX filter's
+    delay; none unless the filter drops frames)."""
     dut = net.mn
     mac = mac or Line()
-    pads_tx, soa_moves, rx_diff = [], [], []
+    pads_tx, soa_moves, rx_diff, pads_rx = [], [], [], []
     wire = []
     dec_rx = DibitDecoder(1, wire)
 
@@ -97,8 +99,9 @@ def run_net(net, n, events, mac=None, on_clock=None):
                 on_clock(t, ctx, mac)
             pads_tx.append((ctx.get(dut.pads.tx_en), ctx.get(dut.pads.txd)))
             dec_rx.sample(t, ctx.get(dut.pads.crs_dv), ctx.get(dut.pads.rxd))
-            if (ctx.get(dut.mac.crs_dv), ctx.get(dut.mac.rxd)) != \
-                    (ctx.get(dut.pads.crs_dv), ctx.get(dut.pads.rxd)):
+            pads_rx.append((ctx.get(dut.pads.crs_dv), ctx.get(dut.pads.rxd)))
+            was = pads_rx[t - DELAY] if t >= DELAY else (0, 0)
+            if (ctx.get(dut.mac.crs_dv), ctx.get(dut.mac.rxd)) != was:
                 rx_diff.append(t)
             await ctx.tick()
         final.update(read_all(ctx, dut))
@@ -118,7 +121,7 @@ def read_all(ctx, dut):
     csr = dut.csr
     out = {k: ctx.get(getattr(csr, k)) for k in
            ("cycles", "soa_count", "soc_ts", "period", "period_min", "period_max",
-            "cycle_overrun", "tx_conflicts", "lost", "async_blocked")}
+            "cycle_overrun", "tx_conflicts", "lost", "async_blocked", "rx_filtered")}
     for i in range(dut.n):
         p = getattr(csr, f"pres{i}")
         out[f"pres{i}"] = {f: ctx.get(getattr(p, f)) for f in ("nmt", "flags", "rs", "thr",
@@ -225,7 +228,8 @@ def test_iso_cycle_bit_exact_feedback_sampling_and_async_passthrough():
     starts: a write during the SoA applies to the next one), setpoints sampled at the PReq's
     start, soa_count 2 clocks after the SoA's last di-bit (soa_last then holds what that
     SoA carried), a LiteEth frame sent after soa_count moved passes through the mux
-    bit-exact."""
+    bit-exact.  RX filter: from cycle 2 on (rx_filter.pres set after SoA 1) the PRes no
+    longer reach LiteEth, everything else does, DELAY clocks after the pads."""
     R, T = 60, 3600
     net = IsoNet(3, [1, 2, 3])
     dut = net.mn
@@ -263,6 +267,7 @@ def test_iso_cycle_bit_exact_feedback_sampling_and_async_passthrough():
                 set_setpoints(dut, 0, frames.pack_setpoints(sps(4)))(ctx)
                 set_ctrl(dut, 1, frames.SV_UNSPEC, 2, 0x6D)(ctx)
                 set_fb(cn1, 11)(ctx)
+                ctx.set(dut.csr.rx_filter, {"pres": 1, "unicast": 1})
         # writes 8 clocks into cycle 3's PReq to node 1 and its SoA: too late for them
         if t == state.get("preq3"):
             set_setpoints(dut, 0, frames.pack_setpoints(sps(5)))(ctx)
@@ -272,7 +277,11 @@ def test_iso_cycle_bit_exact_feedback_sampling_and_async_passthrough():
     n = R + 3 * T + 400
     soc0 = R + 2
     got, pads_tx, moves, rx_diff, res = run_net(net, n, ev, on_clock=on_clock)
-    assert rx_diff == []
+    first_soa = [f for f in got if f.data[14] == frames.MT_SOA][0]
+    gone = [f for f in got if f.port == 1 and f.start > first_soa.start]
+    assert len(gone) == 4 and all(f.data[14] == frames.MT_PRES for f in gone)
+    assert rx_diff == [t + DELAY for f in gone for t in range(f.start, f.end)]
+    assert res["rx_filtered"] == 4
 
     # frame sequence per cycle, bit-exact
     soc_starts = [soc0 + k * T for k in range(4)]
@@ -445,7 +454,7 @@ def test_regmap_size_and_ports():
     """n_slots 8 fits the CSR space (< 1024 words); register and port names."""
     rm = mn_iso_regs(8)
     assert rm.name == "pl_iso"
-    assert rm.csr_words == 473 < 1024
+    assert rm.csr_words == 475 < 1024
     names = [r.name for r in rm]
     assert names[:4] == ["ctrl", "cycle_ticks", "pres_timeout_ticks", "threshold"]
     for base, cnt in (("slot", 8), ("setpoints0_w", SP_WORDS), ("setpoints7_w", SP_WORDS),
