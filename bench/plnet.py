@@ -7,9 +7,10 @@ one Verilator model with one clock; every frame is in capture.pcap with its cloc
 - powerlink.soc_cycle_us[cns=N]: shortest tried cycle (tries_us) at which, over CYCLES cycles after
   all N CNs are OPERATIONAL, every PReq got its PRes, the SoC period never moved and the
   MN firmware followed every cycle (no overrun); also as a ratio to the wire limit
-  (cores.powerlink.frames.min_cycle_us with the CN's 1 us response and one async frame of
-  14 + AsyncMTU bytes: 1500 = a full Ethernet frame, 300 = DS 301's minimum `pl mn -m 300`,
-  which the CNs report)
+  (cores.powerlink.frames.min_cycle_us with the CN's 1 us response and an async slot for
+  one frame of 14 + AsyncMTU bytes - 1500 = a full Ethernet frame, 300 = DS 301's minimum
+  `pl mn -m 300`, which the CNs report - or, if longer, a CN answer 50 us after the SoA
+  (`pl mn -a`, default) with the CN's async gate guard)
 - powerlink.soc_jitter_ns[cns=N]: SoC period max - min in the capture at that cycle
 - powerlink.soc_preq_to_pres_us: PReq end -> PRes start at the hub tap
 - powerlink.soc_boot_to_operational_ms[cns=N,cycle_us=C]: `pl mn` to all CNs OPERATIONAL
@@ -46,6 +47,7 @@ N = 5
 CYCLES = 40
 SV_IDENT = 0x01          # SoA RequestedServiceID IdentRequest (reference sheet)
 RESPONSE_NS = 1000        # the CN assist's IdentResponse ResponseTime
+ASYNC_RESPONSE_NS = 50000  # pl mn -a default (PL_ASYNC_RESPONSE_US in software/firmware/pl_defs.h)
 
 
 BOOT_TIMEOUT_S = 300     # wall time (the model runs ~30 k clocks/s: ~200 ms of network time)
@@ -57,9 +59,10 @@ if len(sys.argv) > 1:                # e.g. `bench/plnet.py 5:300`: only those c
 
 def budget_us(cns, mtu):
     """The firmware's cycle budget (the same formula): the wire limit of the schedule with a
-    CN response time of RESPONSE_NS and one async frame of 14 + mtu bytes."""
+    CN response time of RESPONSE_NS and an async slot for one frame of 14 + mtu bytes or a
+    CN answer ASYNC_RESPONSE_NS after the SoA (`pl mn -a`, default) and the CN's gate guard."""
     return plf.min_cycle_us(cns, pres_latency_ns=RESPONSE_NS, hub_delay_ns=0,
-                            async_bytes=14 + mtu)
+                            async_bytes=14 + mtu, async_response_ns=ASYNC_RESPONSE_NS)
 
 
 def tries_us(cns, mtu):

@@ -26,11 +26,11 @@ __all__ = ["CNResponder", "CNNode", "CN_ASYNC_GUARD"]
 
 _PRES_LEN = frames.HDR + frames.PRES_PAYLOAD        # 168 bytes, no padding needed
 _PREQ_MIN = frames.HDR + frames.PREQ_PAYLOAD + 4     # 88 bytes on the wire incl. FCS
-# Async guard of a CN: its largest async frame (AsyncMTU 300 + 14 header bytes, what it
-# reports in IdentResponse) with its IFG, plus 2 us for twice the way to the MN and back
-# (hub, PHYs, cable): a reply started at the last open clock is off the MN's wire before the
-# next SoC.
-CN_ASYNC_GUARD = (frames.wire_time_ns(314) + 2000) // CLK_NS
+# Async guard of a CN (frames.CN_ASYNC_GUARD_NS): its largest async frame (AsyncMTU 300 + 14
+# header bytes, what it reports in IdentResponse) with its IFG, plus 2 us for twice the way
+# to the MN and back (hub, PHYs, cable): a reply started at the last open clock is off the
+# MN's wire before the next SoC.
+CN_ASYNC_GUARD = frames.CN_ASYNC_GUARD_NS // CLK_NS
 
 
 class CNResponder(wiring.Component):

@@ -22,6 +22,7 @@ __all__ = [
     "soc", "preq", "pres", "soa", "parse",
     "pack_setpoints", "unpack_setpoints", "pack_feedback", "unpack_feedback",
     "BIT_NS", "IFG_BYTES", "PREAMBLE_BYTES", "wire_time_ns", "min_cycle_us",
+    "CN_MTU", "CN_ASYNC_GUARD_NS",
 ]
 
 ETHERTYPE = 0x88AB
@@ -163,13 +164,22 @@ def wire_time_ns(frame_len):
     return (max(frame_len, MIN_FRAME) + PREAMBLE_BYTES + 4 + IFG_BYTES) * 8 * BIT_NS
 
 
+CN_MTU = 300            # AsyncMTU a CN reports (DS 301's minimum): its largest async frame
+# The CN's async gate guard (cn_responder.CN_ASYNC_GUARD, software/firmware/pl_defs.h): its
+# largest async frame with the IFG, plus 2 us for twice the way to the MN and back.
+CN_ASYNC_GUARD_NS = wire_time_ns(14 + CN_MTU) + 2000
+
+
 def min_cycle_us(n_cns, preq_payload=PREQ_PAYLOAD, pres_payload=PRES_PAYLOAD,
-                 pres_latency_ns=IFG_BYTES * 8 * BIT_NS, hub_delay_ns=0, async_bytes=0):
+                 pres_latency_ns=IFG_BYTES * 8 * BIT_NS, hub_delay_ns=0, async_bytes=0,
+                 async_response_ns=0):
     """Smallest cycle the wire allows, in us: SoC, then per CN a PReq, the way to the CN and
     back through the hub (``hub_delay_ns`` each way), the CN's turnaround (PReq end -> PRes
     start at the CN, ``pres_latency_ns``; the part up to one IFG is already in the PReq's
-    wire time) and the PRes; then the SoA and, if ``async_bytes`` > 0, one async frame of
-    that length (a full MTU is 1514)."""
+    wire time) and the PRes; then the SoA and an async slot: one async frame of
+    ``async_bytes`` (a full MTU is 1514; 0: none), or, if longer, an answer that starts
+    ``async_response_ns`` after the SoA's end and must still pass the CN's async gate
+    (``CN_ASYNC_GUARD_NS`` before the next SoC) - the MN firmware's budget (`pl mn -a`)."""
     if not isinstance(n_cns, int) or not 0 <= n_cns <= 239:
         raise ValueError(f"n_cns must be 0..239, not {n_cns!r}")
     if pres_latency_ns < 0 or hub_delay_ns < 0:
@@ -178,6 +188,7 @@ def min_cycle_us(n_cns, preq_payload=PREQ_PAYLOAD, pres_payload=PRES_PAYLOAD,
     per_cn = (wire_time_ns(HDR + preq_payload) + wire_time_ns(HDR + pres_payload) +
               2 * hub_delay_ns + max(0, pres_latency_ns - ifg_ns))
     t = wire_time_ns(36) + n_cns * per_cn + wire_time_ns(23)
-    if async_bytes:
-        t += wire_time_ns(async_bytes) + 2 * hub_delay_ns
-    return t / 1000
+    slot = wire_time_ns(async_bytes) + 2 * hub_delay_ns if async_bytes else 0
+    if async_response_ns:
+        slot = max(slot, async_response_ns + CN_ASYNC_GUARD_NS)
+    return (t + slot) / 1000

@@ -27,12 +27,21 @@ uint32_t pl_wire_ns(int len)
 	return ((len < 60 ? 60 : len) + 4 + 8 + 12) * 80;   /* FCS, preamble+SFD, IFG; 80 ns/byte */
 }
 
-uint32_t pl_min_cycle_ns(int ncns, uint32_t response_ns, uint32_t mtu)
+uint32_t pl_async_slot_ns(uint32_t mtu, uint32_t async_response_ns)
+{
+	/* a frame of 14 + mtu bytes right after the SoA, or an answer that starts
+	 * async_response_ns after it and must pass the CN's gate (the guard before the SoC) */
+	uint32_t frame = pl_wire_ns(14 + mtu), late = async_response_ns + PL_CN_ASYNC_GUARD_NS;
+	return frame > late ? frame : late;
+}
+
+uint32_t pl_min_cycle_ns(int ncns, uint32_t response_ns, uint32_t mtu, uint32_t async_response_ns)
 {
 	/* the first IFG of the response is already in the PReq's wire time */
 	uint32_t ifg = 12 * 80, extra = response_ns > ifg ? response_ns - ifg : 0;
 	uint32_t per_cn = pl_wire_ns(24 + PREQ_PAYLOAD) + extra + pl_wire_ns(24 + PRES_PAYLOAD);
-	return pl_wire_ns(60) + ncns * per_cn + pl_wire_ns(60) + pl_wire_ns(14 + mtu);
+	return pl_wire_ns(60) + ncns * per_cn + pl_wire_ns(60) +
+	       pl_async_slot_ns(mtu, async_response_ns);
 }
 
 const char *pl_state_name(uint8_t st)

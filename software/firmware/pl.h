@@ -47,7 +47,8 @@ uint64_t pl_now(void);              /* sys cycles */
  * and inter-frame gap included; and the shortest cycle that fits ncns CNs (SoC, PReq +
  * response_ns + PRes per CN, SoA, one async frame of 14 + mtu bytes). */
 uint32_t pl_wire_ns(int len);
-uint32_t pl_min_cycle_ns(int ncns, uint32_t response_ns, uint32_t mtu);
+uint32_t pl_async_slot_ns(uint32_t mtu, uint32_t async_response_ns);
+uint32_t pl_min_cycle_ns(int ncns, uint32_t response_ns, uint32_t mtu, uint32_t async_response_ns);
 uint64_t pl_us_to_cycles(uint32_t us);
 uint32_t pl_cycles_to_us(uint64_t c);
 /* Checks the length a message type needs; returns 0 if the frame is acceptable. */
@@ -64,7 +65,7 @@ void cn_refresh_object(uint16_t index, uint8_t sub);
 
 /* MN (pl_mn.c) */
 int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns, uint32_t response_ns,
-	     uint32_t mtu);
+	     uint32_t mtu, uint32_t async_response_us);
 void mn_frame(const uint8_t *f, int len);
 void mn_tick(void);
 

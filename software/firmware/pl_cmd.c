@@ -68,9 +68,10 @@ static int stats(void)
 {
 	const struct mn_stats *s = &mn.st;
 	uint32_t n = s->periods ? s->periods : 1;
-	printf("cycle_us=%u pres_timeout_us=%u threshold=%u response_ns=%u async_mtu=%u\n",
-	       (unsigned)mn.cycle_us, (unsigned)mn.pres_timeout_us, (unsigned)mn.threshold,
-	       (unsigned)mn.response_ns, (unsigned)mn.mtu);
+	printf("cycle_us=%u pres_timeout_us=%u threshold=%u response_ns=%u async_mtu=%u "
+	       "async_response_us=%u\n", (unsigned)mn.cycle_us, (unsigned)mn.pres_timeout_us,
+	       (unsigned)mn.threshold, (unsigned)mn.response_ns, (unsigned)mn.mtu,
+	       (unsigned)mn.async_response_us);
 	printf("cycles=%u overruns=%u console_missed=%u late_pres=%u unexpected=%u "
 	       "async_late=%u\n", (unsigned)s->cycles, (unsigned)s->overruns,
 	       (unsigned)s->console_missed, (unsigned)s->late_pres, (unsigned)s->unexpected,
@@ -174,14 +175,21 @@ static int cmd_pl(int argc, char **argv)
 	if (!strcmp(sub, "mn")) {
 		uint8_t cns[MN_MAX_CNS];
 		int n = 0;
-		unsigned int rt = PL_CN_RESPONSE_NS, mtu = PL_MTU_MAX;
+		unsigned int rt = PL_CN_RESPONSE_NS, mtu = PL_MTU_MAX, ar = PL_ASYNC_RESPONSE_US;
 		int first = 3;
-		/* options before the CN ids: -r <ns> response time, -m <bytes> AsyncMTU */
+		/* options before the CN ids: -r <ns> response time, -m <bytes> AsyncMTU,
+		 * -a <us> async response reserve */
 		while (first + 1 < argc && argv[first][0] == '-') {
 			const char *opt = argv[first], *val = argv[first + 1];
 			if (!strcmp(opt, "-r")) {
 				if (shell_parse_u32(val, &rt) || !rt) {
 					printf("error: bad response time '%s' (ns, > 0)\n", val);
+					return 1;
+				}
+			} else if (!strcmp(opt, "-a")) {
+				if (shell_parse_u32(val, &ar) || ar > 100000) {
+					printf("error: bad async response time '%s' (us, 0..100000)\n",
+					       val);
 					return 1;
 				}
 			} else if (!strcmp(opt, "-m")) {
@@ -191,14 +199,14 @@ static int cmd_pl(int argc, char **argv)
 					return 1;
 				}
 			} else {
-				printf("error: unknown option '%s' (-r <ns>, -m <mtu>)\n", opt);
+				printf("error: unknown option '%s' (-r <ns>, -m <mtu>, -a <us>)\n", opt);
 				return 1;
 			}
 			first += 2;
 		}
 		if (argc <= first || shell_parse_u32(argv[2], &a)) {
 			printf("usage: pl mn <cycle-us> [-r <cn-response-ns>] [-m <async-mtu>] "
-			       "<cn-id> [cn-id ...]\n");
+			       "[-a <async-response-us>] <cn-id> [cn-id ...]\n");
 			return 1;
 		}
 		for (int i = first; i < argc; i++) {
@@ -208,18 +216,21 @@ static int cmd_pl(int argc, char **argv)
 			}
 			cns[n++] = b;
 		}
-		uint32_t need = (pl_min_cycle_ns(n, rt, mtu) + 999) / 1000;
+		uint32_t need = (pl_min_cycle_ns(n, rt, mtu, ar * 1000) + 999) / 1000;
 		if (a < need) {
 			printf("error: cycle %u us (0x1006) too short for %d CNs: needs >= %u us "
 			       "(SoC %u ns + %d x (PReq %u + response %u + PRes %u ns) + SoA %u ns + "
-			       "async %u ns)\n", a, n, (unsigned)need, (unsigned)pl_wire_ns(60), n,
+			       "async %u ns = the larger of a %u-byte frame %u ns and an answer "
+			       "%u us after the SoA + the CN's guard %u ns)\n", a, n, (unsigned)need,
+			       (unsigned)pl_wire_ns(60), n,
 			       (unsigned)pl_wire_ns(24 + PREQ_PAYLOAD), (unsigned)rt,
 			       (unsigned)pl_wire_ns(24 + PRES_PAYLOAD), (unsigned)pl_wire_ns(60),
-			       (unsigned)pl_wire_ns(14 + mtu));
+			       (unsigned)pl_async_slot_ns(mtu, ar * 1000), 14 + mtu,
+			       (unsigned)pl_wire_ns(14 + mtu), ar, (unsigned)PL_CN_ASYNC_GUARD_NS);
 			return 1;
 		}
 		od.cycle_len_us = a;              /* the MN's own 0x1006; written to each CN at boot */
-		mn_start(a, cns, n, rt, mtu);
+		mn_start(a, cns, n, rt, mtu, ar);
 		return status();
 	}
 	if (!strcmp(sub, "stop")) {

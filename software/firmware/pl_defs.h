@@ -84,6 +84,13 @@ enum { SDO_WRITE_BY_INDEX = 1, SDO_READ_BY_INDEX = 2 };
 #define PL_MTU_MIN 300
 #define PL_MTU_MAX (PL_ASYNC_MTU - 14)
 #define PL_CN_MTU PL_MTU_MIN       /* a CN's largest async frame is its 176-byte IdentResponse */
+/* The CN's async gate (pl_cn.async_guard, cores/powerlink/frames.py CN_ASYNC_GUARD_NS): a CN
+ * reply may start only while it still ends this long before the next SoC. */
+#define PL_CN_ASYNC_GUARD_NS (pl_wire_ns(14 + PL_CN_MTU) + 2000)
+/* Async response reserve (pl mn -a, default): an invited firmware CN starts its answer this
+ * long after the SoA's end (polled firmware: 46..96 us measured, bench/plnet.py); the async
+ * slot holds one AsyncMTU frame or such an answer with the CN's gate guard after it. */
+#define PL_ASYNC_RESPONSE_US 50
 
 static inline uint16_t rd16(const uint8_t *p) { return p[0] | (p[1] << 8); }
 static inline uint32_t rd32(const uint8_t *p)

@@ -67,7 +67,7 @@ static void cn_reset(struct mn_cn *c)
 }
 
 int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns, uint32_t response_ns,
-	     uint32_t mtu)
+	     uint32_t mtu, uint32_t async_response_us)
 {
 	memset(&pl, 0, sizeof(pl));
 	memset(&mn, 0, sizeof(mn));
@@ -79,6 +79,7 @@ int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns, uint32_t response_
 	mn.cycle_us = cycle_us;
 	mn.response_ns = response_ns;
 	mn.mtu = mtu;
+	mn.async_response_us = async_response_us;
 	mn.pres_timeout_us = cycle_us / 2 / (ncns ? ncns : 1);
 	mn.threshold = 24;                 /* three consecutive misses */
 	mn.ncns = ncns;

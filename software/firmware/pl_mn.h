@@ -42,6 +42,7 @@ struct mn {
 	uint32_t cycle_us, pres_timeout_us, threshold;
 	uint32_t response_ns;                /* PReq -> PRes the cycle was planned with */
 	uint32_t mtu;                        /* AsyncMTU the async slot was planned with */
+	uint32_t async_response_us;          /* ... and the CNs' async response reserve */
 	int hw_soc;                          /* 1: the gateware runs the isochronous phase */
 	int ncns;
 	struct mn_cn cn[MN_MAX_CNS];

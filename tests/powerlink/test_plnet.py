@@ -77,14 +77,20 @@ def test_cycle_budget_and_response_time_refusals(net):
     out = mn.command(f"pl mn 200 -r 1000 {' '.join(map(str, range(1, N + 1)))}")
     assert f"needs >= {int(-(-budget // 1))} us" in out, (out, budget)
     assert "error: bad response time 'x'" in mn.command("pl mn 1000 -r x 1")
-    # AsyncMTU 300 (DS 301's minimum, what the CNs report): the async slot shrinks to one
-    # 314-byte frame and the budget with it (160.68 us); outside 300..1500 refused
-    small = plf.min_cycle_us(N, pres_latency_ns=1000, hub_delay_ns=0, async_bytes=314)
+    # AsyncMTU 300 (DS 301's minimum, what the CNs report): the async slot shrinks to what
+    # a firmware CN's answer 50 us after the SoA needs with the CN's gate guard (79.04 us;
+    # the 314-byte frame alone is 27.04 us): 212.68 us; -a 100: 262.68 us; outside 300..1500
+    # refused
     ids = " ".join(map(str, range(1, N + 1)))
-    out = mn.command(f"pl mn {int(small)} -m 300 -r 1000 {ids}")
-    assert f"needs >= {int(-(-small // 1))} us" in out and f"async {314 * 80 + 24 * 80} ns" \
-        in out, (out, small)
+    for a_us in (50, 100):
+        small = plf.min_cycle_us(N, pres_latency_ns=1000, hub_delay_ns=0, async_bytes=314,
+                                 async_response_ns=a_us * 1000)
+        out = mn.command(f"pl mn {int(small)} -m 300 -a {a_us} -r 1000 {ids}")
+        slot = a_us * 1000 + plf.CN_ASYNC_GUARD_NS
+        assert f"needs >= {int(-(-small // 1))} us" in out and f"async {slot} ns" in out and \
+            f"314-byte frame {314 * 80 + 24 * 80} ns" in out, (out, small)
     assert "error: bad MTU '299' (bytes, 300..1500)" in mn.command("pl mn 1000 -m 299 1")
+    assert "error: bad async response time 'x'" in mn.command("pl mn 1000 -a x 1")
     assert "error: unknown option '-x'" in mn.command("pl mn 1000 -x 5 1")
     # a cycle planned for 500 ns responses: every CN (ResponseTime 1000 ns) is refused
     mn.command(f"pl mn 2000 -r 500 {' '.join(map(str, range(1, N + 1)))}")

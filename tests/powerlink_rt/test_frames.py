@@ -57,5 +57,13 @@ def test_wire_time():
     # 5 CNs x 12 motors, back to back, no hub: 138.04 - 10 x 0.46 us
     assert frames.min_cycle_us(5) == pytest.approx(133.44)
     assert frames.min_cycle_us(5, hub_delay_ns=460) == pytest.approx(138.04)
+    # the async slot: a 314-byte frame (27.04 us), or a CN answer 50 us after the SoA plus
+    # the CN's gate guard (27.04 + 2 us) when that is longer; a full MTU frame is longer
+    assert frames.CN_ASYNC_GUARD_NS == 29040
+    assert frames.min_cycle_us(5, async_bytes=314) == pytest.approx(133.44 + 27.04)
+    assert frames.min_cycle_us(5, async_bytes=314, async_response_ns=50000) == \
+        pytest.approx(133.44 + 79.04)
+    assert frames.min_cycle_us(5, async_bytes=1514, async_response_ns=50000) == \
+        pytest.approx(133.44 + 123.04)
     with pytest.raises(ValueError, match="1515"):
         frames.wire_time_ns(1515)
