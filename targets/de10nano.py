@@ -19,7 +19,7 @@ from litex.soc.cores.led import LedChaser
 from litex.soc.integration.builder import Builder
 
 import soc  # noqa: F401  (PATH setup)
-from cores.myocontrol import MyoControl
+from cores.myocontrol import regmap as myo_regmap
 from soc.powerlink import add_cn, add_mn, add_node_strap
 from soc.quiet import build_log
 from soc.base import SYS_CLK_HZ, RoboySoC, add_firmware, finish_build
@@ -74,7 +74,7 @@ class DE10NanoRoboySoC(RoboySoC):
             def add_myo(overrides=None):
                 return self.add_myocontrol(plan.spi_buses, plan.boards_per_bus, bus_pads,
                                            overrides)
-            myo = (MyoControl(plan.spi_buses, plan.boards_per_bus).regmap,
+            myo = (myo_regmap(plan.spi_buses, plan.boards_per_bus),   # field offsets only
                    plan.spi_buses * plan.boards_per_bus, add_myo)
             if powerlink != "cn":      # a CN adds it with the PDO overrides
                 add_myo()

@@ -30,7 +30,7 @@ from litex.soc.integration.builder import Builder
 from migen import Instance, Record
 
 import soc  # noqa: F401  (PATH setup)
-from cores.myocontrol import MyoControl
+from cores.myocontrol import regmap as myo_regmap
 from cores.powerlink.hub import Hub
 from soc.base import SYS_CLK_HZ, RoboySoC, add_firmware
 from soc.powerlink import MN_SLOTS, RMII_LINK, add_cn, add_mn, add_node_strap
@@ -91,7 +91,7 @@ class CNSoC(RoboySoC):
             return
         myo = None
         if motors:
-            myo = (MyoControl(spi_buses, boards_per_bus).regmap, motors,
+            myo = (myo_regmap(spi_buses, boards_per_bus), motors,   # field offsets only
                    lambda ov: add_virtual_myocontrol(self, spi_buses, boards_per_bus, ov))
         add_cn(self, pads, myo)
 

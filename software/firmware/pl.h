@@ -44,8 +44,9 @@ void pl_log(const char *fmt, ...);  /* event log ring, shown by `pl log` */
 void pl_log_dump(void);
 uint64_t pl_now(void);              /* sys cycles */
 /* Wire time of a frame of len bytes (without FCS; padded to 60) at 100 Mbit/s, preamble, FCS
- * and inter-frame gap included; and the shortest cycle that fits ncns CNs (SoC, PReq +
- * response_ns + PRes per CN, SoA, one async frame of 14 + mtu bytes). */
+ * and inter-frame gap included; the async slot (one frame of 14 + mtu bytes or, if longer, a
+ * CN answer async_response_ns after the SoA plus the CN's gate guard); and the shortest cycle
+ * that fits ncns CNs (SoC, PReq + response_ns + PRes per CN, SoA, the async slot). */
 uint32_t pl_wire_ns(int len);
 uint32_t pl_async_slot_ns(uint32_t mtu, uint32_t async_response_ns);
 uint32_t pl_min_cycle_ns(int ncns, uint32_t response_ns, uint32_t mtu, uint32_t async_response_ns);

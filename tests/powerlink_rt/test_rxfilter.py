@@ -94,3 +94,38 @@ def test_delay_exact_and_drops():
                 want[t + DELAY] = wire[t]
     assert out[:len(wire)] == want
     assert sum(c[3] for c in cases) == 4
+
+
+def test_cn_assist_filter_uses_its_node_id():
+    """In CNAssist the filter's own MAC is prefix + ctrl.node_id: with both filter bits set
+    (what the CN firmware writes) the PReq to this node reaches LiteEth, the PReq to another
+    node and a PRes do not; a SoC always does.  rx_filtered counts the two."""
+    from cores.powerlink.assist import CNAssist
+    from .test_assist import Line, bench
+    dut = CNAssist()
+    mn = frames.node_mac(240)
+    rx, mac = Line(), Line()
+    sent = [(frames.with_fcs(frames.soc(mn)), True),
+            (frames.with_fcs(frames.preq(mn, 9, _payload(frames.PREQ_PAYLOAD))), True),
+            (frames.with_fcs(frames.preq(mn, 4, _payload(frames.PREQ_PAYLOAD))), False),
+            (frames.with_fcs(frames.pres(2, _payload(frames.PRES_PAYLOAD))), False)]
+    starts, t = [], 20
+    for data, _ in sent:
+        starts.append(t)
+        t = rx.add(t, data) + 60
+    carrier, res = {}, {}
+
+    def setup(ctx):
+        ctx.set(dut.csr.ctrl, {"enable": 0, "node_id": 9})
+        ctx.set(dut.csr.rx_filter, {"pres": 1, "unicast": 1})
+
+    def sample(t, ctx):
+        carrier[t] = ctx.get(dut.mac.crs_dv)
+        res["filtered"] = ctx.get(dut.csr.rx_filtered)
+
+    n = t + DELAY + 10
+    _, rx_diff = bench(dut, n, rx, mac, {0: setup}, sample)
+    for (data, passes), st in zip(sent, starts):
+        span = range(st + DELAY, st + DELAY + len(wire_dibits(data)))
+        assert all(carrier[k] == int(passes) for k in span), (data[14], passes)
+    assert res["filtered"] == 2
