@@ -11,7 +11,7 @@ The decision needs the destination MAC (frame bytes 0..5), which is on the wire 
 after the carrier rose (preamble + SFD 32 clocks, 6 bytes at 4 clocks).  So the stream toward
 LiteEth is delayed by :data:`DELAY` clocks and a dropped frame never starts there: LiteEth
 sees nothing of it (no slot, no error count).  A frame whose verdict is not known when its
-delayed copy starts (a preamble longer than 8 bytes, a carrier glitch) is passed whole.
+delayed copy starts (a preamble of 10 bytes or more, a carrier glitch) is passed whole.
 """
 from amaranth.hdl import Module, Signal, Cat, Const, Mux
 from amaranth.lib import wiring
@@ -54,16 +54,13 @@ class RxFilter(wiring.Component):
         # --- verdict on the undelayed stream
         carrier_prev = Signal()
         since_rise = Signal(range(DELAY + 2))    # clocks since the carrier last rose
-        m.d.sync += carrier_prev.eq(self.crs_dv)
-        with m.If(self.crs_dv & ~carrier_prev):
-            m.d.sync += since_rise.eq(1)
-        with m.Elif(since_rise != DELAY + 1):
-            m.d.sync += since_rise.eq(since_rise + 1)
-
         dst = Signal(48)
         decided, drop = Signal(), Signal()
+        m.d.sync += carrier_prev.eq(self.crs_dv)
         with m.If(self.crs_dv & ~carrier_prev):
-            m.d.sync += decided.eq(0)
+            m.d.sync += [since_rise.eq(1), decided.eq(0)]
+        with m.Elif(since_rise != DELAY + 1):
+            m.d.sync += since_rise.eq(since_rise + 1)
         with m.If(rx.stb & (rx.index < 6)):
             m.d.sync += dst.word_select(rx.index[:3], 8).eq(rx.data)
         with m.If(rx.stb & (rx.index == 5)):
@@ -89,6 +86,5 @@ class RxFilter(wiring.Component):
             with m.If(shut):
                 m.d.sync += self.filtered.eq(self.filtered + 1)
         m.d.comb += [self.mac_crs_dv.eq(d_crs & ~shut),
-                     self.mac_rxd.eq(Cat(d_rxd[0] & ~shut, d_rxd[1] & ~shut))]
+                     self.mac_rxd.eq(Mux(shut, 0, d_rxd))]
         return m
-

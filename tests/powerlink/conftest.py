@@ -37,15 +37,14 @@ def kv(text):
     return {k: v for k, v in re.findall(r"(\w+)=(\S+)", text)}
 
 
-def cn_line(mn, cn):
-    m = re.search(rf"^cn {cn}: (.*)$", mn.cmd("pl nodes"), re.M)
-    return kv(m.group(1)) if m else {}
-
-
 def cn_lines(mn):
     """{node id: key=value pairs} of every CN line of one `pl nodes` (one console command:
     each one holds the MN firmware up for a few cycles)."""
     return {int(k): kv(v) for k, v in re.findall(r"^cn (\d+): (.*)$", mn.cmd("pl nodes"), re.M)}
+
+
+def cn_line(mn, cn):
+    return cn_lines(mn).get(cn, {})
 
 
 @pytest.fixture(scope="session")
