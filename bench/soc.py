@@ -40,8 +40,8 @@ def free_port():
         return s.getsockname()[1]
 
 
-# The `make sim` SoC (MyoControl 1 x 2 virtual boards, 4 lighthouse sensors) and the bare SoC.
-CONFIGS = {"demo": dict(spi_buses=1, boards_per_bus=2, sensors=4),
+# The `make sim` SoC (MyoControl 1 x 2 virtual boards, 8 lighthouse sensors) and the bare SoC.
+CONFIGS = {"demo": dict(spi_buses=1, boards_per_bus=2, sensors=8),
            "bare": dict(spi_buses=0, sensors=0)}
 
 

@@ -34,6 +34,18 @@ def _range(lo, hi, what):
     return parse
 
 
+def _float_range(lo, hi, what):
+    def parse(text):
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{what} must be a number, got {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{what} must be in {lo}..{hi}, got {text}")
+        return v
+    return parse
+
+
 def _port(text):
     return _range(1024, 65535, "--port")(text)
 
@@ -161,26 +173,20 @@ def cmd_sim(args):
 
 
 def cmd_demo(args):
-    from soc.console import ConsoleError, SimConsole
-    out = args.out or _default_out("sim")
-    if not args.prebuilt:
-        _sim_build(out, args)
-    elif not os.path.exists(os.path.join(out, "gateware", "obj_dir", "Vsim")):
-        sys.exit(f"error: --prebuilt: no Verilator model in {out}/gateware/obj_dir; "
-                 f"run `python -m soc demo` once without --prebuilt")
-    t0 = time.time()
+    """The whole system in one run (sim/system.py): light -> gateware -> ESP/UDP + OOTX/UART ->
+    live host tracker, console -> motor; summary and plots at the end."""
+    from sim.system import SystemError_, run_system
+    from software.darkroom.errors import DarkRoomError
+    out = args.out or _default_out("sim-demo")
     try:
-        with SimConsole(out, port=args.port) as con:
-            print(f"[demo] firmware prompt after {time.time() - t0:.2f} s wall time")
-            for cmd in ("version", "help", "uptime", "regs timestamp", "motors",
-                        "motor 0 gains 192 0 0", "motor 0 on", "step 0 9000 100 20", "motors",
-                        "simboard 1 unplug", "motors", "simboard 1 plug", "myo",
-                        "lh table 100", "lh hits 4", "lh rejects"):
-                print(f"roboy> {cmd}")
-                print(con.command(cmd, timeout=120), end="")
-    except ConsoleError as e:        # e.g. --port taken, the model stopped
-        sys.exit(f"error: demo console: {e}")
-    print("[demo] done")
+        summ = run_system(out, args.scene, duration=args.duration, sensors=args.sensors,
+                          boards=args.boards, results=args.results, port=args.port,
+                          esp_port=args.esp_port, ootx_port=args.ootx_port,
+                          interactive=args.interactive, prebuilt=args.prebuilt)
+    except (SystemError_, DarkRoomError, ValueError, RuntimeError) as e:
+        sys.exit(f"error: {e}")
+    if summ["poses"] == 0:
+        sys.exit("error: the tracker published no pose (see the summary above)")
 
 
 def cmd_plnet(args):
@@ -270,11 +276,29 @@ def main(argv=None):
                    help="stop after this many sys-clock cycles (0 = run until Ctrl-C)")
     s.set_defaults(fn=cmd_sim)
 
-    d = sub.add_parser("demo", help="build the sim, boot it and run console commands")
-    d.add_argument("--out", help="build folder (default build/sim)")
-    d.add_argument("--port", type=_port, default=2345, help="console TCP port on 127.0.0.1")
-    d.add_argument("--prebuilt", action="store_true", help="reuse the existing build")
-    _myo_args(d, sim_only=True)
+    from sim.scene import DEFAULT_SCENE
+    d = sub.add_parser("demo", help="the whole system (make sim): virtual lighthouses and motor "
+                       "boards, the gateware's ESP/UDP and OOTX/UART streams, the live host "
+                       "tracker, a motor step; summary + plots")
+    d.add_argument("--scene", default=str(DEFAULT_SCENE),
+                   help="scene file: stations, OOTX data, object, trajectory (default: "
+                   "sim/scenes/default.yaml; copy it to edit)")
+    d.add_argument("--duration", type=_float_range(0.1, 3600, "--duration"), default=None,
+                   help="simulated seconds (default: the scene's duration_s)")
+    d.add_argument("--sensors", type=_range(4, 64, "--sensors"), default=None,
+                   help="replace the scene's object by N sensors on a 10 cm hemisphere")
+    d.add_argument("--boards", type=_range(1, 16, "--boards"), default=2,
+                   help="virtual motor boards on the SPI bus (default 2)")
+    d.add_argument("--out", help="build folder (default build/sim-demo)")
+    d.add_argument("--results", help="summary, plots and logs (default <out>/demo)")
+    d.add_argument("--port", type=_port, default=2345, help="console TCP port on 127.0.0.1 (default 2345)")
+    d.add_argument("--esp-port", type=_port, default=5005,
+                   help="UDP port on 127.0.0.1 the virtual ESP8266 sends to (default 5005)")
+    d.add_argument("--ootx-port", type=_port, default=2346,
+                   help="TCP port on 127.0.0.1 of the OOTX UART bridge (default 2346)")
+    d.add_argument("--interactive", action="store_true",
+                   help="leave the console to litex_term; track until Ctrl-C (light loops)")
+    d.add_argument("--prebuilt", action="store_true", help="reuse the existing build as it is")
     d.set_defaults(fn=cmd_demo)
 
     n = sub.add_parser("plnet", help="build (or reuse) and run the cycle-accurate POWERLINK "

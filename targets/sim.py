@@ -69,6 +69,11 @@ class SimRoboySoC(RoboySoC):
         if sensors:
             # Driven by the lhplayer sim module from a pulse schedule (virtual lighthouses).
             io.append(("lighthouse", 0, Subsignal("sensors", Pins(sensors))))
+            # The bridges' pins, read by the espudp (virtual ESP8266) and uartpin (OOTX UART
+            # to TCP) sim modules when a run asks for them (run(esp_port=, ootx_port=)).
+            io.append(("lh_esp", 0, Subsignal("sck", Pins(1)), Subsignal("mosi", Pins(1)),
+                       Subsignal("cs_n", Pins(1))))
+            io.append(("lh_uart", 0, Subsignal("tx", Pins(1))))
         platform = SimPlatform("SIM", io)
         self.crg = CRG(platform.request("sys_clk"))
         RoboySoC.__init__(self, platform, out_dir, ident="Roboy SoC (Verilator sim)",
@@ -79,7 +84,9 @@ class SimRoboySoC(RoboySoC):
         if spi_buses:
             add_virtual_myocontrol(self, spi_buses, boards_per_bus)
         if sensors:
-            self.add_lighthouse(sensors, platform.request("lighthouse").sensors)
+            self.add_lighthouse(sensors, platform.request("lighthouse").sensors,
+                                uart_tx=platform.request("lh_uart").tx,
+                                esp=platform.request("lh_esp"))
         if ethernet:
             self.ethphy = LiteEthPHYModel(platform.request("eth"))
             self.add_ethernet(phy=self.ethphy, nrxslots=ETH_RX_SLOTS)
@@ -116,13 +123,21 @@ LH_SCHEDULE = "lighthouse.lhps"   # in the gateware folder, the sim's working di
 TAP, TAP_IP = "tap0", "192.168.1.100"
 
 
-def _sim_config(uart_port, max_cycles, tap=None, tap_ip=None, sensors=0):
+def _sim_config(uart_port, max_cycles, tap=None, tap_ip=None, sensors=0, lh_schedule=None,
+                lh_loop=True, esp_port=None, ootx_port=None):
     cfg = SimConfig()
     cfg.add_clocker("sys_clk", freq_hz=SYS_CLK_HZ)
     cfg.add_module("uart_tcp", "serial", args={"port": str(uart_port)})
     cfg.add_module("simctl", [], args={"max_cycles": str(max_cycles)})
     if sensors:
-        cfg.add_module("lhplayer", "lighthouse", args={"file": LH_SCHEDULE, "loop": "1"})
+        cfg.add_module("lhplayer", "lighthouse", args={"file": lh_schedule or LH_SCHEDULE,
+                                                       "loop": "1" if lh_loop else "0"})
+        if esp_port:     # ESP8266 bridge transfers -> UDP datagrams to 127.0.0.1:esp_port
+            cfg.add_module("espudp", "lh_esp", args={"port": str(esp_port),
+                                                     "clk_hz": str(int(SYS_CLK_HZ))})
+        if ootx_port:    # OOTX UART bridge -> TCP server on 127.0.0.1:ootx_port
+            cfg.add_module("uartpin", "lh_uart", args={"port": str(ootx_port), "baud": "115200",
+                                                       "clk_hz": str(int(SYS_CLK_HZ))})
     if tap is not None:
         # LiteX's ethernet module opens (creating if needed) the TAP `tap` and gives it
         # `tap_ip`: needs root, so run it only inside a network namespace (see README).
@@ -250,17 +265,20 @@ def build(out_dir, uart_port=2345, max_cycles=0, log=print, opt_level="O3", verb
     return soc
 
 
-def write_config(out_dir, uart_port=2345, max_cycles=0, tap=TAP, tap_ip=TAP_IP):
-    """Rewrite sim_config.js (port, cycle limit, TAP) of an existing build without rebuilding."""
+def write_config(out_dir, uart_port=2345, max_cycles=0, tap=TAP, tap_ip=TAP_IP, **lh):
+    """Rewrite sim_config.js (port, cycle limit, TAP, the lighthouse modules' ``lh`` options of
+    _sim_config) of an existing build without rebuilding."""
     feat = _features(out_dir)
     cfg = _sim_config(uart_port, max_cycles, tap=tap if feat.get("ethernet") else None,
-                      tap_ip=tap_ip, sensors=feat.get("sensors", 0))
+                      tap_ip=tap_ip, sensors=feat.get("sensors", 0), **lh)
     with open(os.path.join(gateware_dir(out_dir), "sim_config.js"), "w") as f:
         f.write(cfg.get_json())
 
 
-def run(out_dir, uart_port=2345, max_cycles=0, tap=TAP, tap_ip=TAP_IP, **popen):
-    """Start obj_dir/Vsim of a previous build; returns the Popen (caller owns it).
+def run(out_dir, uart_port=2345, max_cycles=0, tap=TAP, tap_ip=TAP_IP, lh=None, **popen):
+    """Start obj_dir/Vsim of a previous build; returns the Popen (caller owns it). ``lh``:
+    lighthouse options of _sim_config (lh_schedule path relative to the gateware folder or
+    absolute, lh_loop, esp_port, ootx_port).
 
     A build with Ethernet opens TAP ``tap`` with address ``tap_ip``: call this only inside a
     network namespace of the caller's own (e.g. ``ip netns exec NS``, or the process's
@@ -269,5 +287,5 @@ def run(out_dir, uart_port=2345, max_cycles=0, tap=TAP, tap_ip=TAP_IP, **popen):
     vsim = os.path.join(gw, "obj_dir", "Vsim")
     if not os.path.exists(vsim):
         raise FileNotFoundError(f"no Verilator model at {vsim}: run `python -m soc sim` first")
-    write_config(out_dir, uart_port, max_cycles, tap, tap_ip)
+    write_config(out_dir, uart_port, max_cycles, tap, tap_ip, **(lh or {}))
     return subprocess.Popen([vsim], cwd=gw, **popen)

@@ -5,9 +5,14 @@ UDP formats (all little-endian):
 
 - plain (what the ESP8266 forwards): exactly 32 bytes = 8 x u32 words, no timestamps;
   the receive time is used for all eight words.
-- timestamped ("DRT1"): 12-byte header ``magic b"DRT1", u32 seq, u16 count, u16 flags(0)``
+- timestamped ("DRT1"): 12-byte header ``magic b"DRT1", u32 seq, u16 count, u16 flags``
   then ``count`` x (u32 timestamp_us, u32 word). Its length 12 + 8n is never 32, so the two
-  formats cannot be confused.
+  formats cannot be confused. ``flags`` bit 0 (``SNAPSHOT``): the words are the gateware's
+  latest word of every sensor, sent after each sweep (the ESP8266 bridge; sim/modules/espudp),
+  stamped with the send time: a word equal to its sensor's previous one is a repeat, not a new
+  sweep (dropped, counted ``snapshot_repeat``), and a new word's time is moved back to its
+  sweep: send time - (half turn - ticks) / 50 MHz (the burst leaves at the next sweep's sync;
+  error <= 0.42 ms, the A/B sync offset). Other flag bits are refused (``bad_flags``).
 
 Own recording (``.drec``): JSON lines; line 1 is the header
 ``{"format": "darkroom-words", "version": 1, "clock_hz": 50000000, "timestamp_unit": "us"}``
@@ -34,6 +39,7 @@ from .errors import ConfigError
 MAGIC = b"DRT1"
 HEADER = struct.Struct("<4sIHH")
 PLAIN_LEN = 32
+SNAPSHOT = 1
 
 
 @dataclass
@@ -104,12 +110,15 @@ class PacketParser:
 
     def __init__(self):
         self.stats = Counter()
+        self.snapshot = False        # flags of the last accepted datagram
+        self._latest = {}            # sensor -> last word (snapshot datagrams)
         self._seq = None
         self._t_hi = 0
         self._t_last = None
 
     def parse(self, data, recv_time):
         n = len(data)
+        self.snapshot = False
         if n == PLAIN_LEN:
             self.stats["packets_plain"] += 1
             w = np.frombuffer(data, dtype="<u4")
@@ -124,6 +133,9 @@ class PacketParser:
         if n != HEADER.size + 8 * count:
             self.stats["bad_length"] += 1
             return None
+        if flags & ~SNAPSHOT:
+            self.stats["bad_flags"] += 1
+            return None
         if self._seq is not None:
             gap = (seq - self._seq - 1) & 0xFFFFFFFF
             if gap == 0xFFFFFFFF:
@@ -134,7 +146,22 @@ class PacketParser:
         self._seq = seq
         self.stats["packets_timestamped"] += 1
         body = np.frombuffer(data, dtype="<u4", offset=HEADER.size).reshape(-1, 2)
-        return self._unwrap(body[:, 0]) * 1e-6, body[:, 1]
+        t, w = self._unwrap(body[:, 0]) * 1e-6, body[:, 1]
+        if flags & SNAPSHOT:
+            self.snapshot = True
+            return self._fresh(t, w)
+        return t, w
+
+    def _fresh(self, t, w):
+        """Snapshot words: drop repeats, move each new word's time back to its sweep."""
+        sensor = (w >> W.SENSOR_SHIFT) & W.SENSOR_MASK
+        keep = np.array([self._latest.get(int(s)) != int(x) for s, x in zip(sensor, w)], bool)
+        for s, x in zip(sensor, w):
+            self._latest[int(s)] = int(x)
+        self.stats["snapshot_repeat"] += int((~keep).sum())
+        ticks = (w & W.TICKS_MASK).astype(float)
+        t = t - (W.TICKS_PER_HALF_TURN - ticks) / W.CLOCK_HZ
+        return t[keep], w[keep]
 
     def _unwrap(self, t_us):
         t = t_us.astype(np.int64)
@@ -158,18 +185,31 @@ class UdpReceiver:
         self.port = self.sock.getsockname()[1]
 
     def poll(self, timeout=0.1):
+        return [s for _, samples in self.poll_packets(timeout) for s in samples]
+
+    def poll_packets(self, timeout=0.1):
+        """Datagrams waiting (after up to ``timeout`` s for the first): a list of
+        (send time s: a DRT1 datagram's first timestamp, a plain one's receive time, samples)."""
         self.sock.settimeout(timeout)
         out = []
         try:
             while True:
                 data = self.sock.recv(65535)
-                r = self.parser.parse(data, time.monotonic())
+                now = time.monotonic()
+                r = self.parser.parse(data, now)
                 if r is not None:
-                    out += self.decoder.decode(*r)
+                    sent = self._sent_time(data, now)
+                    out.append((sent, self.decoder.decode(*r)))
                 self.sock.settimeout(0.0)
         except (socket.timeout, BlockingIOError):
             pass
         return out
+
+    @staticmethod
+    def _sent_time(data, now):
+        if len(data) == PLAIN_LEN:
+            return now
+        return float(np.frombuffer(data, "<u4", count=1, offset=HEADER.size)[0]) * 1e-6
 
     def close(self):
         self.sock.close()

@@ -134,3 +134,49 @@ class OotxDecoder:
     def _bytes(self, a, b):
         d = self._data
         return bytes(int("".join(map(str, d[8 * i:8 * i + 8])), 2) for i in range(a, b))
+
+
+UART_START = b"\xA5\x5A"
+UART_FRAME_LEN = 5 + PAYLOAD_LEN + 4
+
+
+class UartFrameParser:
+    """The OOTX UART bridge's byte stream (cores/lighthouse/uart.py: A5 5A, station, u16 length
+    BE, payload, CRC32 BE of the payload) -> (station, OotxInfo) per good frame. Bytes are
+    resynchronised on the start marker; a frame with a bad CRC, a length other than 33 or a
+    station other than 0/1 is counted in ``stats`` and skipped."""
+
+    def __init__(self):
+        self.stats = Counter()
+        self._buf = bytearray()
+
+    def feed(self, data):
+        self._buf += data
+        out = []
+        while True:
+            i = self._buf.find(UART_START)
+            if i < 0:
+                self.stats["skipped_bytes"] += max(0, len(self._buf) - 1)
+                del self._buf[:max(0, len(self._buf) - 1)]
+                return out
+            if i:
+                self.stats["skipped_bytes"] += i
+                del self._buf[:i]
+            if len(self._buf) < 5:
+                return out
+            station, length = self._buf[2], int.from_bytes(self._buf[3:5], "big")
+            if station > 1 or length != PAYLOAD_LEN:
+                self.stats["bad_header"] += 1
+                del self._buf[:2]
+                continue
+            if len(self._buf) < UART_FRAME_LEN:
+                return out
+            payload = bytes(self._buf[5:5 + length])
+            crc = int.from_bytes(self._buf[5 + length:9 + length], "big")
+            if zlib.crc32(payload) != crc:
+                self.stats["crc_error"] += 1
+                del self._buf[:2]
+                continue
+            del self._buf[:UART_FRAME_LEN]
+            self.stats["frames"] += 1
+            out.append((station, parse_payload(payload)))

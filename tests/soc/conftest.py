@@ -7,6 +7,7 @@ import pytest
 from soc.base import REPO
 
 SIM_OUT = os.path.join(REPO, "build", "test-sim")
+SENSORS, BOARDS = 8, 2          # the `make sim` SoC (sim/scenes/default.yaml's object)
 
 
 def free_port():
@@ -18,7 +19,7 @@ def free_port():
 @pytest.fixture(scope="session")
 def sim_build():
     from targets import sim
-    sim.build(SIM_OUT, spi_buses=1, boards_per_bus=2, sensors=4)     # the `make sim` defaults
+    sim.build(SIM_OUT, spi_buses=1, boards_per_bus=BOARDS, sensors=SENSORS)
     return SIM_OUT
 
 

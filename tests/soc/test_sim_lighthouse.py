@@ -4,13 +4,14 @@ the scene dictates."""
 import re
 
 from soc.base import SYS_CLK_HZ
+from tests.soc.conftest import SENSORS
 
 HIT = re.compile(r"^(\d+) sensor\s+(\d+) ([AB]) axis (\d) (valid  |INVALID)\s+(\d+) ticks", re.M)
 
 
 def test_hits_match_the_virtual_scene(console, sim_build):
     from targets.sim import write_lighthouse_scene
-    _, truth = write_lighthouse_scene(sim_build, 4)          # the same deterministic scene
+    _, truth = write_lighthouse_scene(sim_build, SENSORS)          # the same deterministic scene
     expected = {}
     for h in truth["hits"]:
         expected.setdefault((h["sensor"], h["station"], h["axis"]), []).append(h["angle"])
@@ -20,9 +21,9 @@ def test_hits_match_the_virtual_scene(console, sim_build):
     hits = HIT.findall(console.command("lh hits 16", timeout=60))
     # The oldest sweep in the FIFO may be the one whose sync acquired the lock: that sync is
     # not yet certain (cores/lighthouse/sync.py), so its hits are INVALID by design - at most
-    # one sweep of the 4 sensors. Every later hit must be valid and right.
+    # one sweep of the sensors. Every later hit must be valid and right.
     lead = next((i for i, h in enumerate(hits) if h[4].strip() == "valid"), len(hits))
-    assert lead <= 4, hits[:lead]
+    assert lead <= SENSORS, hits[:lead]
     hits = hits[lead:]
     assert len(hits) >= 8
     for ts, sensor, station, axis, valid, ticks in hits:
