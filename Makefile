@@ -7,7 +7,8 @@ SETUP := bash scripts/setup.sh
 setup:
 	@$(SETUP)
 
-# The built-in demo: build the Verilator SoC, boot the firmware, run console commands.
+# The whole system on the built-in scene (docs/system.md): virtual lighthouses and motor boards,
+# the gateware's ESP/UDP and OOTX/UART streams, the live host tracker, a motor step.
 sim: setup
 	$(PY) -m soc demo
 

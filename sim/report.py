@@ -35,14 +35,14 @@ def _counts(text, station):
     return (int(m.group(1)), int(m.group(2))) if m else (None, None)
 
 
-def summarise(scene, session, rec, rx, answers, truth, results, wall, duration, target, log):
+def summarise(scene, session, rec, rx, answers, truth, results, wall, duration, step_cmd, target, log):
     P = np.array(rec["poses"]) if rec["poses"] else np.zeros((0, 12))
     err = np.linalg.norm(P[:, 5:8], axis=1) if len(P) else np.zeros(0)
     lat = (P[:, 1] - P[:, 0]) * 1e3 if len(P) else np.zeros(0)
     tracked = (duration - rec["first_track"]) if rec["first_track"] else 0.0
     rates = (rec["samples"] / tracked).tolist() if tracked > 0 else []
     used = [int(c) for c in scene.obj.channels]
-    step = step_figures(answers.get("step 0 9000 100 5", ""), target)
+    step = step_figures(answers.get(step_cmd, ""), target)
     ootx = {}
     for s, name in ((0, "A"), (1, "B")):
         good, bad = _counts(answers.get("lh ootx"), name)

@@ -27,7 +27,8 @@ __all__ = ["run_system", "SystemError_", "check_port"]
 
 SCHEDULE = "scene.lhps"
 SUMMARY = "summary.json"
-STEP = ("step 0 9000 100 5", 9000)       # console command, target
+LIVE_EVERY_S = 5.0                       # wall seconds between two live lines
+STEP = ("step 0 9000 300 10", 9000)       # console command, target
 
 
 class SystemError_(RuntimeError):
@@ -185,7 +186,7 @@ def run_system(out, scene_path, duration=None, sensors=None, boards=2, results=N
                 log(f"[demo] t={t_sim:6.3f} s  {session.state}")
                 state_seen = session.state
             now = time.time()
-            if now - last_line >= 2.0:
+            if now - last_line >= LIVE_EVERY_S:
                 speed = (t_sim - last_sim) * SYS_CLK_HZ / max(now - last_wall, 1e-9) / 1e6
                 last_line, last_sim, last_wall = now, t_sim, now
                 log(_live_line(t_sim, speed, session, rec, con.motor_line))
@@ -207,7 +208,7 @@ def run_system(out, scene_path, duration=None, sensors=None, boards=2, results=N
     wall = time.time() - t_wall0
     from sim.report import summarise
     return summarise(scene, session, rec, rx, con.answers, truth, results, wall, duration,
-                     STEP[1], log)
+                     STEP[0], STEP[1], log)
 
 
 def _live_line(t_sim, speed, session, rec, motor):

@@ -70,9 +70,9 @@ def _make_out(out):
 # MyoControl defaults: the thesis' 6 boards on one bus on the board; 2 virtual boards in the
 # sim (each virtual board is a gateware plant model, slowing the simulation).
 DEFAULT_BUSES = {"de10nano": (1, 6), "sim": (1, 2)}
-# Lighthouse sensors: 16 header inputs on the board; 4 sensors lit by the virtual lighthouse
-# pair in the sim.
-DEFAULT_SENSORS = {"de10nano": 16, "sim": 4}
+# Lighthouse sensors: 16 header inputs on the board; 8 sensors lit by the virtual lighthouse
+# pair in the sim (the `make sim` scene's object: one model for `sim`, `demo` and the tests).
+DEFAULT_SENSORS = {"de10nano": 16, "sim": 8}
 
 
 def _buses(args, target):
@@ -230,7 +230,7 @@ def _myo_args(p, sim_only=False):
                    help="motor boards (slave selects) per bus, 1..16 (default: de10nano 6, sim 2)")
     p.add_argument("--sensors", type=_range(0, 64, "--sensors"), default=None,
                    help="lighthouse sensor decoders, 0..64 (default: de10nano 16 header inputs, "
-                        "sim 4 lit by the virtual lighthouse pair)")
+                        "sim 8 lit by the virtual lighthouse pair)")
     if sim_only:
         p.add_argument("--ethernet", action="store_true", help="LiteEth MAC on a TAP device "
                        "(run only inside a network namespace)")
