@@ -40,13 +40,16 @@ def free_port():
         return s.getsockname()[1]
 
 
-# The `make sim` SoC (MyoControl 1 x 2 virtual boards, 8 lighthouse sensors) and the bare SoC.
-CONFIGS = {"demo": dict(spi_buses=1, boards_per_bus=2, sensors=8),
-           "bare": dict(spi_buses=0, sensors=0)}
+# The `make sim` SoC (MyoControl 1 x 2 virtual boards, 8 lighthouse sensors) and the bare SoC;
+# the full one also with the fast path at -O2 instead of Verilator's -Os (the flag choice of
+# issue 14, measured in the same run: docs/simulation.md).
+FULL = dict(spi_buses=1, boards_per_bus=2, sensors=8)
+CONFIGS = {"config=full": FULL, "config=full,opt_fast=-O2": dict(FULL, opt_fast="-O2"),
+           "config=bare": dict(spi_buses=0, sensors=0)}
 
 
 def _sfx(tag):
-    return "" if tag == "demo" else f"[{tag}]"
+    return f"[{tag}]"
 
 
 class CaseFailed(Exception):
@@ -87,7 +90,7 @@ def sim_figures(tag, cfg):
 
 def smoke_figures():
     if not os.path.exists(os.path.join(SMOKE_OUT, "gateware", "obj_dir", "Vsim")):
-        sim.build(SMOKE_OUT, log=quiet, **CONFIGS["demo"])
+        sim.build(SMOKE_OUT, log=quiet, **FULL)
     boot_and_rate(SMOKE_OUT, "[smoke]", SMOKE_CYCLES)
 
 

@@ -116,7 +116,6 @@ def run_system(out, scene_path, duration=None, sensors=None, boards=2, results=N
     duration = duration or scene.duration_s
     n_in = len(scene.vlh.points)
     results = os.path.abspath(results or os.path.join(out, "demo"))
-    os.makedirs(results, exist_ok=True)
     t0 = time.time()
     if prebuilt:
         feat = sim._features(out)
@@ -128,6 +127,7 @@ def run_system(out, scene_path, duration=None, sensors=None, boards=2, results=N
                                f"{feat.get('boards_per_bus')} boards, the run needs {n_in} x {boards}")
     for p, kind in ((port, "tcp"), (esp_port, "udp"), (ootx_port, "tcp")):
         check_port(p, kind)
+    os.makedirs(results, exist_ok=True)
     if not prebuilt:
         sim.build(out, spi_buses=1, boards_per_bus=boards, sensors=n_in,
                   log=lambda m: log(f"{m}  [{time.time() - t0:.0f} s]"))

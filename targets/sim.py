@@ -183,23 +183,29 @@ def _source_hash(gw, sub_builds=(), extra=""):
 VERIL_CPP = os.path.join(REPO, "sim", "verilator", "veril.cpp")
 
 
-def _make_overrides(trace):
+# C++ optimisation of the model's fast path: Verilator's verilated.mk puts OPT_FAST (-Os) last
+# on the compile line, so it overrides LiteX's -O3 (docs/simulation.md measures -Os vs -O2).
+OPT_FAST = "-Os"
+
+
+def _make_overrides(trace, opt_fast=None):
     """Variables added to LiteX's sim Makefile call (build_sim.sh): our glue instead of LiteX's
     veril.cpp, and ``--no-trace`` after LiteX's hard-wired ``--trace`` (its INC_DIR comes after
     it on the verilator line) unless ``trace``. Measured in docs/simulation.md: tracing compiled
-    in doubles the C++ compile time and costs ~25 % of the run time even with no VCD written."""
-    over = [f'SRCS_SIM_CPP="sim_init.cpp {VERIL_CPP}"']
+    in doubles the C++ compile time and costs ~25 % of the run time even with no VCD written.
+    ``opt_fast``: the fast path's C++ optimisation flag (default OPT_FAST)."""
+    over = [f'SRCS_SIM_CPP="sim_init.cpp {VERIL_CPP}"', f"OPT_FAST={opt_fast or OPT_FAST}"]
     if not trace:
         over.append("INC_DIR=--no-trace")
     return " ".join(over)
 
 
-def compile_model(gw, log, tag, duration, sub_builds=(), trace=False):
+def compile_model(gw, log, tag, duration, sub_builds=(), trace=False, opt_fast=None):
     """Compiles the Verilator model in gateware folder ``gw`` unless obj_dir/Vsim was built
     from the same sources and options (hash stamp, see _source_hash); ``tag``/``duration`` are
     for the progress line; ``trace``: VCD tracing compiled in (dumped while sim_trace is high)."""
     stamp = os.path.join(gw, "obj_dir", ".roboy-src-hash")
-    overrides = _make_overrides(trace)
+    overrides = _make_overrides(trace, opt_fast)
     digest = _source_hash(gw, sub_builds, extra=overrides + open(VERIL_CPP).read())
     if os.path.exists(os.path.join(gw, "obj_dir", "Vsim")) and os.path.exists(stamp) \
             and open(stamp).read() == digest:
@@ -227,7 +233,7 @@ def write_lighthouse_scene(out_dir, sensors, duration_s=0.5):
 
 
 def build(out_dir, uart_port=2345, max_cycles=0, log=print, opt_level="O3", verbose=False,
-          ethernet=False, spi_buses=1, boards_per_bus=2, sensors=0, trace=False):
+          ethernet=False, spi_buses=1, boards_per_bus=2, sensors=0, trace=False, opt_fast=None):
     """Generate the SoC, compile BIOS + firmware, and (if sources changed) the Verilator model
     (``trace``: VCD tracing compiled in, see compile_model)."""
     t0 = time.time()
@@ -260,7 +266,7 @@ def build(out_dir, uart_port=2345, max_cycles=0, log=print, opt_level="O3", verb
         json.dump({"target": "sim", "ethernet": ethernet, "spi_buses": spi_buses,
                    "boards_per_bus": boards_per_bus, "sensors": sensors}, f)
     gw = gateware_dir(out_dir)
-    compile_model(gw, log, "[sim]", "~1 min", trace=trace)
+    compile_model(gw, log, "[sim]", "~1 min", trace=trace, opt_fast=opt_fast)
     log(f"[sim] build done in {time.time() - t0:.1f} s")
     return soc
 
