@@ -150,7 +150,8 @@ def run_system(out, scene_path, duration=None, sensors=None, boards=2, results=N
     reader.start()
     rec = {"poses": [], "samples": np.zeros(n_in, int), "first_track": None}
     t_wall0, t_sim, last_line, last_sim, last_wall = time.time(), 0.0, 0.0, 0.0, time.time()
-    state_seen = None
+    events_seen = 0
+    log(f"[demo] t= 0.000 s  {session.state}")
     try:
         con.booted.wait(timeout=300)
         if con.error or not con.booted.is_set():
@@ -182,9 +183,9 @@ def run_system(out, scene_path, duration=None, sensors=None, boards=2, results=N
                     R, pt = scene.pose(p.t)
                     rec["poses"].append((p.t, p.t_pub, *p.pose.t, *(p.pose.t - pt) * 1e3,
                                          _rot_err_deg(p.pose.R, R), *pt))
-            if session.state != state_seen:
-                log(f"[demo] t={t_sim:6.3f} s  {session.state}")
-                state_seen = session.state
+            for t_ev, text in session.events[events_seen:]:
+                log(f"[demo] t={t_ev:6.3f} s  {text}")
+            events_seen = len(session.events)
             now = time.time()
             if now - last_line >= LIVE_EVERY_S:
                 speed = (t_sim - last_sim) * SYS_CLK_HZ / max(now - last_wall, 1e-9) / 1e6

@@ -6,6 +6,8 @@ import re
 from soc.base import SYS_CLK_HZ
 from tests.soc.conftest import SENSORS
 
+FIFO_DEPTH = 16      # cores/lighthouse/top.py's default for 8 sensors: max(16, 2 x sensors)
+
 HIT = re.compile(r"^(\d+) sensor\s+(\d+) ([AB]) axis (\d) (valid  |INVALID)\s+(\d+) ticks", re.M)
 
 
@@ -17,7 +19,10 @@ def test_hits_match_the_virtual_scene(console, sim_build):
         expected.setdefault((h["sensor"], h["station"], h["axis"]), []).append(h["angle"])
 
     table = console.command("lh table 30", timeout=120)
-    assert re.search(r"locked 1, hits [1-9]\d*, lost 0", table)
+    m = re.search(r"locked 1, hits (\d+), lost (\d+)", table)
+    assert m and int(m.group(1)) > 0, table
+    # nothing drains the 16-entry hit FIFO before `lh hits`: a hit is lost only when it is full
+    assert int(m.group(2)) == 0 or int(m.group(1)) == FIFO_DEPTH, table
     hits = HIT.findall(console.command("lh hits 16", timeout=60))
     # The oldest sweep in the FIFO may be the one whose sync acquired the lock: that sync is
     # not yet certain (cores/lighthouse/sync.py), so its hits are INVALID by design - at most
@@ -44,5 +49,5 @@ def test_hits_match_the_virtual_scene(console, sim_build):
 
 
 def test_lh_command_errors(console):
-    assert "is not 'any' or a sensor 0..3" in console.command("lh src 9")
+    assert f"is not 'any' or a sensor 0..{SENSORS - 1}" in console.command(f"lh src {SENSORS}")
     assert "usage: lh" in console.command("lh frobnicate")
