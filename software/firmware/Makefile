@@ -14,13 +14,31 @@ CFLAGS += -O2
 # does not have compiles to nothing (guarded by that core's CSR_<CORE>_BASE from csr.h).
 OBJECTS = crt0.o $(patsubst %.c,%.o,$(notdir $(wildcard $(FIRMWARE_DIRECTORY)/*.c)))
 
-all: firmware.bin
+# The object dictionary: one definition (software/powerlink/od.py) -> the C table compiled
+# into od.o, the XDD device description and the docs table (both in the build's docs/).
+OD_DIR := $(FIRMWARE_DIRECTORY)/../powerlink
+OD_SRC := $(OD_DIR)/od.py $(OD_DIR)/od_gen.py
+OD_DOCS_DIR := $(BUILDINC_DIRECTORY)/../../docs
+OD_DOCS := $(OD_DOCS_DIR)/roboy_cn.xdd $(OD_DOCS_DIR)/objects.md
+
+all: firmware.bin $(OD_DOCS)
 
 # The register table for `regs` comes from the SoC's csr.json (written before software builds).
 regtable.h: $(BUILDINC_DIRECTORY)/../../csr.json $(FIRMWARE_DIRECTORY)/gen_regtable.py
 	$(PYTHON) $(FIRMWARE_DIRECTORY)/gen_regtable.py $< $@
 
 cmd_sys.o: regtable.h
+
+od_table.h: $(OD_SRC)
+	$(PYTHON) $(OD_DIR)/od_gen.py c $@
+
+$(OD_DOCS_DIR)/roboy_cn.xdd: $(OD_SRC)
+	$(PYTHON) $(OD_DIR)/od_gen.py xdd $@
+
+$(OD_DOCS_DIR)/objects.md: $(OD_SRC)
+	$(PYTHON) $(OD_DIR)/od_gen.py md $@
+
+od.o: od_table.h
 
 %.bin: %.elf
 	$(OBJCOPY) -O binary $< $@
@@ -48,6 +66,6 @@ VPATH = $(FIRMWARE_DIRECTORY):$(CPU_DIRECTORY)
 	$(assemble)
 
 clean:
-	$(RM) $(OBJECTS) *.d regtable.h firmware.elf firmware.bin firmware.elf.map
+	$(RM) $(OBJECTS) *.d regtable.h od_table.h firmware.elf firmware.bin firmware.elf.map
 
 .PHONY: all clean

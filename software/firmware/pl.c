@@ -13,8 +13,8 @@
 
 struct pl_node pl;
 
-#define LOG_LINES 24
-#define LOG_LEN 64
+#define LOG_LINES 32
+#define LOG_LEN 96      /* a PDO refusal names its reason (pl_pdo.c) */
 static char logbuf[LOG_LINES][LOG_LEN];
 static unsigned int log_next, log_count;
 

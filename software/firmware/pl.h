@@ -13,6 +13,9 @@ struct pl_counters {
 	uint32_t truncated;      /* shorter than its message type / size field needs */
 	uint32_t preq_short;     /* CN: valid PReq mapping fewer than the 12 motors (applied to
 				  * the motors it covers) */
+	uint32_t preq_undersized; /* CN: PReq payload shorter than its RPDO mapping (an error: the
+				  * entries inside it applied, the others keep their values) */
+	uint32_t pdo_version;    /* CN: PReq PDO version (main part) != 0x1400/2: not applied */
 	uint32_t bad_mtyp;       /* unknown MessageType */
 	uint32_t bad_service;    /* unknown ASnd ServiceID / SoA service */
 	uint32_t nmt_rejected;   /* NMT command not allowed in the current state / unknown */

@@ -20,9 +20,10 @@ static void counters(void)
 	       (unsigned)pl_eth_stats.rx, (unsigned)pl_eth_stats.tx, (unsigned)c->rx_pl,
 	       (unsigned)pl_eth_stats.rx_foreign, (unsigned)pl_eth_stats.rx_not_for_us,
 	       (unsigned)pl_eth_stats.rx_ignored, (unsigned)pl_eth_stats.rx_dropped_hw);
-	printf("oversized=%u truncated=%u preq_short=%u bad_mtyp=%u bad_service=%u "
-	       "nmt_rejected=%u\n", (unsigned)c->oversized, (unsigned)c->truncated,
-	       (unsigned)c->preq_short, (unsigned)c->bad_mtyp, (unsigned)c->bad_service,
+	printf("oversized=%u truncated=%u preq_short=%u preq_undersized=%u pdo_version=%u "
+	       "bad_mtyp=%u bad_service=%u nmt_rejected=%u\n", (unsigned)c->oversized,
+	       (unsigned)c->truncated, (unsigned)c->preq_short, (unsigned)c->preq_undersized,
+	       (unsigned)c->pdo_version, (unsigned)c->bad_mtyp, (unsigned)c->bad_service,
 	       (unsigned)c->nmt_rejected);
 	printf("sdo_aborts=%u sdo_seq_errors=%u sdo_resent=%u sdo_duplicates=%u sdo_acks=%u "
 	       "soc_lost=%u async_overrun=%u injected_drops=%u\n", (unsigned)c->sdo_aborts,
@@ -117,17 +118,37 @@ static int need_mn(void)
 	return 0;
 }
 
+/* A 64-bit number (decimal or 0x hex): SDO values up to a u64 mapping entry. */
+static int parse_u64(const char *s, uint64_t *v)
+{
+	char *end;
+	if (!*s || *s == '-')
+		return 1;
+	*v = strtoull(s, &end, 0);
+	return *end != 0;
+}
+
+static void print_u64(uint64_t v)
+{
+	if (v >> 32)
+		printf("0x%08x%08x", (unsigned)(v >> 32), (unsigned)v);
+	else
+		printf("%u (0x%x)", (unsigned)v, (unsigned)v);
+}
+
 static int cmd_sdo(int argc, char **argv)
 {
-	unsigned int node, index, sub, value = 0, size = 4;
+	unsigned int node, index, sub, size = 4;
+	uint64_t value = 0;
 	int write = argc > 2 && !strcmp(argv[2], "write");
 	if (need_mn())
 		return 1;
 	if (argc < 6 || shell_parse_u32(argv[3], &node) || shell_parse_u32(argv[4], &index) ||
-	    shell_parse_u32(argv[5], &sub) || (write && (argc < 7 || shell_parse_u32(argv[6], &value)))
-	    || (write && argc > 7 && shell_parse_u32(argv[7], &size))) {
+	    shell_parse_u32(argv[5], &sub) || (write && (argc < 7 || parse_u64(argv[6], &value)))
+	    || (write && argc > 7 && shell_parse_u32(argv[7], &size)) ||
+	    (size != 1 && size != 2 && size != 4 && size != 8) || (size < 8 && value >> (8 * size))) {
 		printf("usage: pl sdo read <node> <index> <sub> | pl sdo write <node> <index> <sub> "
-		       "<value> [size]\n");
+		       "<value> [size 1|2|4|8, default 4]\n");
 		return 1;
 	}
 	struct mn_cn *c = mn_find(node);
@@ -151,8 +172,11 @@ static int cmd_sdo(int argc, char **argv)
 	else if (write)
 		printf("sdo: ok cycles=%u\n", cycles);
 	else
-		printf("sdo: value=%u (0x%x) size=%d cycles=%u\n", (unsigned)c->sdo_value,
-		       (unsigned)c->sdo_value, c->sdo_size, cycles);
+	{
+		printf("sdo: value=");
+		print_u64(c->sdo_value);
+		printf(" size=%d cycles=%u\n", c->sdo_size, cycles);
+	}
 	return 0;
 }
 
@@ -295,10 +319,13 @@ static int cmd_pl(int argc, char **argv)
 		struct mn_cn *c;
 		if (need_mn())
 			return 1;
-		if (argc != 4 || shell_parse_u32(argv[2], &a) || !(c = mn_find(a)) ||
-		    shell_parse_u32(argv[3], &b) || b > PL_MOTORS) {
-			printf("usage: pl preq <cn-id> <motors 0..%d>   (PReq payload %d bytes "
-			       "per motor)\n", PL_MOTORS, PREQ_MOTOR_BYTES);
+		unsigned int bytes = 0;
+		if (argc < 4 || argc > 5 || shell_parse_u32(argv[2], &a) || !(c = mn_find(a)) ||
+		    shell_parse_u32(argv[3], &b) || b > PL_MOTORS ||
+		    (argc == 5 && (shell_parse_u32(argv[4], &bytes) || bytes > PREQ_PAYLOAD))) {
+			printf("usage: pl preq <cn-id> <motors 0..%d> [bytes 0..%d]   (PReq payload %d "
+			       "bytes per motor, zero-padded to bytes)\n", PL_MOTORS, PREQ_PAYLOAD,
+			       PREQ_MOTOR_BYTES);
 			return 1;
 		}
 		if (mn.hw_soc) {
@@ -307,6 +334,7 @@ static int cmd_pl(int argc, char **argv)
 			return 1;
 		}
 		c->preq_motors = b;
+		c->preq_bytes = bytes;
 		return 0;
 	}
 	if (!strcmp(sub, "set")) {
@@ -348,24 +376,35 @@ static int cmd_pl(int argc, char **argv)
 		return 0;
 	}
 	if (!strcmp(sub, "od")) {
-		uint32_t val;
+		uint64_t val;
 		int size;
+		if (argc == 2) {
+			od_list();        /* every entry: the XDD test compares it with the XDD */
+			return 0;
+		}
 		if (argc < 4 || shell_parse_u32(argv[2], &a) || shell_parse_u32(argv[3], &b)) {
-			printf("usage: pl od <index> <sub>\n");
+			printf("usage: pl od [<index> <sub>]\n");
 			return 1;
 		}
 		if (pl.role == PL_ROLE_CN)
 			cn_refresh_object(a, b);
 		uint32_t ab = od_read(a, b, &val, &size);
-		if (ab)
+		if (ab) {
 			printf("abort 0x%08x\n", (unsigned)ab);
-		else
-			printf("0x%04x/%u = %u (0x%x)\n", a, b, (unsigned)val, (unsigned)val);
+		} else {
+			printf("0x%04x/%u = ", a, b);
+			print_u64(val);
+			printf("\n");
+		}
+		return 0;
+	}
+	if (!strcmp(sub, "pdo")) {
+		pdo_show();
 		return 0;
 	}
 	printf("error: unknown 'pl %s'\n", sub);
 	return 1;
 }
 SHELL_COMMAND(pl, "POWERLINK: status|node <id>|mn <cycle-us> <cns..>|stop|nodes|stats|log|"
-	      "set|preq|motors|sdo|drop|late|fault|od", cmd_pl);
+	      "set|preq|motors|sdo|drop|late|fault|od|pdo", cmd_pl);
 #endif

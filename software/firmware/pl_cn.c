@@ -17,7 +17,7 @@
 #define PL_HW_MOTORS 0
 #endif
 
-static uint8_t tx[200];
+static uint8_t tx[PL_MAX_FRAME];   /* a PRes may carry up to 1490 payload bytes */
 /* Async frames (SDO replies) wait here until the MN invites us (UnspecifiedInvite), one
  * per invitation, oldest first; RS in PRes/StatusResponse tells the MN how many wait. A reply
  * that finds the queue full is dropped and counted (async_overrun): the MN's SDO resend asks
@@ -50,8 +50,70 @@ static void async_send_one(void)
 static uint64_t last_soc;
 static int32_t prev_position[PL_MOTORS];
 
+/* DS 301 threshold counters, 0x1C0B loss of SoC and 0x1C0D loss of PReq: CumulativeCnt +1
+ * and ThresholdCnt +8 per event, ThresholdCnt -1 per cycle without one; reaching Threshold
+ * (0 = off, the default: see od.py) is a cycle error: the CN leaves the cycle for PreOp1, as
+ * on the CN's own loss-of-SoC rule (cn_tick). 0x1C0F (CRC errors) stays 0: LiteEth drops a
+ * frame with a bad FCS before the firmware sees it. */
+static uint64_t soc_event_at;       /* last loss-of-SoC event (counts one per missed cycle) */
+static int preq_since_soc, polled;  /* our PReq in this cycle / ever since PreOp2 */
+
+static int threshold_event(struct od_threshold *t)
+{
+	t->cumulative++;
+	t->count += 8;
+	if (!t->threshold || t->count < t->threshold)
+		return 0;
+	t->count = 0;
+	return 1;
+}
+
+static void threshold_ok(struct od_threshold *t)
+{
+	if (t->count)
+		t->count--;
+}
+
+static void cycle_error(const char *what)
+{
+	pl_log("%s threshold reached: cycle error", what);
+	sdo_server_reset();
+	async_clear();
+	polled = 0;
+	pl_set_state(ST_PREOP1);
+}
+
+/* At each SoC in the isochronous phase: was this CN's PReq in the cycle before it? */
+static void threshold_soc(void)
+{
+	threshold_ok(&od.loss_soc);
+	if (polled && !preq_since_soc) {
+		if (threshold_event(&od.loss_preq)) {
+			cycle_error("loss of PReq (0x1C0D)");
+			return;
+		}
+	} else {
+		threshold_ok(&od.loss_preq);
+	}
+	preq_since_soc = 0;
+}
+
+/* No SoC within 0x1006 + 0x1C14 of the last one (or of the last such event): a loss of SoC. */
+static void threshold_tick(uint64_t now)
+{
+	if (!od.cycle_len_us || !last_soc)
+		return;
+	uint64_t ref = last_soc > soc_event_at ? last_soc : soc_event_at;
+	if (now - ref <= pl_us_to_cycles(od.cycle_len_us + od.loss_of_soc_tolerance_ns / 1000))
+		return;
+	soc_event_at = now;
+	if (threshold_event(&od.loss_soc))
+		cycle_error("loss of SoC (0x1C0B)");
+}
+
 static void reset_comm(void)
 {
+	polled = 0;
 	sdo_server_reset();
 	async_clear();
 	pl_set_state(ST_RESET_COMM);
@@ -178,25 +240,27 @@ static void myo_feedback(int m, struct od_motor *mo)
 }
 #endif
 
-/* Setpoints of a PReq into the OD for the first `covered` motors (a shorter payload maps
- * fewer motors; the others keep their last setpoint and mode); motors in MyoControl get them
- * written to its registers, the others run the placeholder model: feedback follows the
- * setpoint. */
-static void apply_setpoints(const uint8_t *p, int covered)
+/* A PReq's payload through the RPDO mapping (pl_pdo.c): the mapped objects get their values,
+ * the others keep theirs; motors in MyoControl that got a value have it written to its
+ * registers, the others run the placeholder model: feedback follows the setpoint. An entry
+ * beyond a payload shorter than the mapping is not applied (counted: preq_undersized). */
+static void apply_setpoints(const uint8_t *p, int size)
 {
+	int missing;
+	uint32_t got = pdo_rx_apply(p, size, &missing);
+	if (missing)
+		pl.cnt.preq_undersized++;
 	for (int m = 0; m < PL_MOTORS; m++) {
 		struct od_motor *mo = &od.motor[m];
-		if (m < covered) {
-			mo->setpoint = (int32_t)rd32(p + m * PREQ_MOTOR_BYTES);
-			mo->mode = p[m * PREQ_MOTOR_BYTES + 4];
-		}
 #ifdef CSR_MYOCONTROL_BASE
 		if (m < PL_HW_MOTORS) {
-			if (!PRES_BY_GATEWARE && m < covered)
+			if (!PRES_BY_GATEWARE && (got >> m & 1))
 				myo_apply(m, mo);   /* with the assist the gateware already did (it
-						     * applies the same covered motors) */
+						     * applies the same, default, mapping) */
 			continue;
 		}
+#else
+		(void)got;
 #endif
 		switch (mo->mode) {
 		case 1:  mo->velocity = mo->setpoint; mo->position += mo->velocity; break;
@@ -235,27 +299,23 @@ void cn_refresh_object(uint16_t index, uint8_t sub)
 #endif
 }
 
+/* The PRes payload is what the TPDO mapping says (size = the mapping's, 0x1F98/5 checked
+ * when it was switched on); the frame is padded to 60 bytes. */
 static void send_pres(void)
 {
-	memset(tx, 0, 24 + PRES_PAYLOAD);
+	memset(tx, 0, 60);
 	pl_eth_header(tx, PL_MAC_PRES, MT_PRES, PL_NODE_BCAST, pl.node_id);
 	tx[17] = pl.nmt;
 	tx[18] = pl.nmt == ST_OPERATIONAL ? FL_RD : 0;
 	tx[19] = rs_count() & 7;
-	wr16(tx + 22, PRES_PAYLOAD);
+	tx[20] = od.tpdo_comm.version;
 #ifdef CSR_MYOCONTROL_BASE
 	for (int m = 0; m < PL_HW_MOTORS; m++)
 		myo_feedback(m, &od.motor[m]);   /* measured now: also what an SDO read sees */
 #endif
-	for (int m = 0; m < PL_MOTORS; m++) {
-		uint8_t *p = tx + 24 + m * PRES_MOTOR_BYTES;
-		wr32(p, od.motor[m].position);
-		wr16(p + 4, od.motor[m].velocity);
-		wr16(p + 6, od.motor[m].displacement);
-		wr16(p + 8, od.motor[m].current);
-		wr16(p + 10, od.motor[m].status);
-	}
-	pl_eth_send(tx, 24 + PRES_PAYLOAD);
+	int n = pdo_tx_build(tx + 24);
+	wr16(tx + 22, n);
+	pl_eth_send(tx, 24 + n);
 }
 
 static void send_ident(void)
@@ -268,8 +328,8 @@ static void send_ident(void)
 	tx[22] = PL_EPL_VERSION;
 	wr32(tx + 24, od.feature_flags);
 	wr16(tx + 28, PL_CN_MTU);            /* MTU: its largest async frame fits */
-	wr16(tx + 30, PREQ_PAYLOAD);         /* PollInSize */
-	wr16(tx + 32, PRES_PAYLOAD);         /* PollOutSize */
+	wr16(tx + 30, od.preq_limit);        /* PollInSize: 0x1F98/4 */
+	wr16(tx + 32, od.pres_limit);        /* PollOutSize: 0x1F98/5 */
 #ifdef CSR_PL_CN_BASE
 	wr32(tx + 34, PL_CN_ASSIST_RESPONSE_NS);   /* ResponseTime: PRes from gateware */
 #else
@@ -397,6 +457,8 @@ void cn_frame(const uint8_t *f, int len)
 		last_soc = pl_now();
 		if (pl.nmt == ST_PREOP1)
 			pl_set_state(ST_PREOP2);
+		else if (pl.nmt == ST_PREOP2 || pl.nmt == ST_RTO || pl.nmt == ST_OPERATIONAL)
+			threshold_soc();
 		break;
 	case MT_PREQ:
 		if (f[PL_O_DST] != pl.node_id)
@@ -404,19 +466,22 @@ void cn_frame(const uint8_t *f, int len)
 		if (pl.nmt == ST_PREOP2 || pl.nmt == ST_RTO || pl.nmt == ST_OPERATIONAL) {
 			/* setpoints only from a PReq the MN marks valid (RD), else keep the last
 			 * ones: the safe state for a not-ready frame (a truncated one, its size
-			 * beyond the frame, never gets here: pl_check_frame). A payload shorter
-			 * than the 12 motors maps the motors it covers whole (5 bytes each);
-			 * the others keep their last values (counted: preq_short) */
+			 * beyond the frame, never gets here: pl_check_frame). The payload goes
+			 * through the RPDO mapping; shorter than the 12-motor layout is counted
+			 * preq_short (valid if the mapping fits), shorter than the mapping
+			 * preq_undersized (an error: only the entries inside are applied). A PDO
+			 * version whose main part differs from 0x1400/2 is not applied. */
+			preq_since_soc = polled = 1;
 			if (pl.nmt == ST_OPERATIONAL && (f[18] & FL_RD)) {
 				int size = rd16(f + 22);
 				if (size < PREQ_PAYLOAD)
 					pl.cnt.preq_short++;
-				if (size >= PREQ_PAYLOAD)
-					apply_setpoints(f + 24, PL_MOTORS);
-				else if (PRES_BY_GATEWARE)
-					short_refused(size);
+				if ((f[20] ^ od.rpdo_comm.version) & 0xF0)
+					pl.cnt.pdo_version++;
+				else if (!PRES_BY_GATEWARE || size >= pdo_rx_bytes())
+					apply_setpoints(f + 24, size);
 				else
-					apply_setpoints(f + 24, size / PREQ_MOTOR_BYTES);
+					short_refused(size);
 			}
 			/* with the gateware PRes nothing to do here: the motor objects are read
 			 * from MyoControl when an SDO read asks (cn_refresh_object); reading all
@@ -452,6 +517,9 @@ void cn_tick(void)
 		return;
 	}
 	if (pl.nmt == ST_PREOP2 || pl.nmt == ST_RTO || pl.nmt == ST_OPERATIONAL) {
+		threshold_tick(now);
+		if (pl.nmt == ST_PREOP1)
+			return;
 		/* loss of SoC: 0x1C14 if set, else 8 cycles (0x1006), else 1 s before configuration */
 		uint32_t tol_us = od.loss_of_soc_tolerance_ns ? od.loss_of_soc_tolerance_ns / 1000 :
 				  od.cycle_len_us ? 8 * od.cycle_len_us : 1000000;
@@ -459,6 +527,7 @@ void cn_tick(void)
 		if (now - ref > pl_us_to_cycles(tol_us)) {
 			pl.cnt.soc_lost++;
 			pl_log("loss of SoC (> %u us)", (unsigned)tol_us);
+			polled = 0;
 			sdo_server_reset();
 			async_clear();
 			pl_set_state(ST_PREOP1);

@@ -181,7 +181,7 @@ int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns, uint32_t response_
 
 int mn_sdo_busy(const struct mn_cn *c) { return c->sdo_cmd != 0; }
 
-int mn_sdo_start(struct mn_cn *c, int write, uint16_t index, uint8_t sub, uint32_t value,
+int mn_sdo_start(struct mn_cn *c, int write, uint16_t index, uint8_t sub, uint64_t value,
 		 int size)
 {
 	if (c->sdo_cmd)
@@ -298,9 +298,9 @@ static void sdo_client_rx(struct mn_cn *c, const uint8_t *f, int len)
 			sdo_done(c, rd32(f + SDO_O_DATA));
 		} else {
 			uint16_t seg = rd16(f + SDO_O_SEGSZ);
-			uint32_t v = 0;
-			for (int i = 0; i < seg && i < 4 && SDO_O_DATA + i < len; i++)
-				v |= (uint32_t)f[SDO_O_DATA + i] << (8 * i);
+			uint64_t v = 0;
+			for (int i = 0; i < seg && i < 8 && SDO_O_DATA + i < len; i++)
+				v |= (uint64_t)f[SDO_O_DATA + i] << (8 * i);
 			c->sdo_value = v;
 			c->sdo_size = seg;
 			sdo_done(c, 0);
@@ -463,7 +463,9 @@ static void send_soc(void)
 static void send_preq(struct mn_cn *c)
 {
 	int size = c->preq_motors * PREQ_MOTOR_BYTES;   /* payload: the first preq_motors */
-	memset(tx, 0, 24 + PREQ_PAYLOAD);
+	if (c->preq_bytes > size)
+		size = c->preq_bytes;                   /* zero-padded (pl preq ... [bytes]) */
+	memset(tx, 0, 24 + size);
 	pl_eth_header(tx, c->mac, MT_PREQ, c->id, PL_NODE_MN);
 	tx[18] = pl.nmt == ST_OPERATIONAL && c->step == CN_OPERATIONAL ? FL_RD : 0;
 	wr16(tx + 22, size);

@@ -12,6 +12,8 @@ enum cn_step { CN_IDENT, CN_STATUS, CN_SDO, CN_ENABLE_RTO, CN_START, CN_OPERATIO
 struct mn_cn {
 	uint8_t id, step, nmt, in_iso, mac[6];
 	uint8_t preq_motors;                 /* motors its PReq payload maps (pl preq; 12) */
+	uint16_t preq_bytes;                 /* PReq payload size (pl preq ... [bytes]): the
+	                                      * motors, zero-padded to this; 0 = 5 x motors */
 	uint16_t thr;                        /* loss threshold counter (+8 miss, -1 ok) */
 	uint32_t boots, losses, pres_ok, pres_miss, step_cycle;
 	uint32_t retries;                    /* boot steps that failed (timeout, abort): booted again */
@@ -31,7 +33,8 @@ struct mn_cn {
 	uint8_t sdo_state, sdo_snr, sdo_peer_snr, sdo_tid, sdo_cmd, sdo_sub, sdo_sent;
 	uint8_t sdo_ack;                     /* an answer came: acknowledge it (bare ack frame) */
 	uint16_t sdo_index;
-	uint32_t sdo_value, sdo_result, sdo_wait, sdo_resent;
+	uint64_t sdo_value;                  /* up to 8 bytes: a PDO mapping entry is a u64 */
+	uint32_t sdo_result, sdo_wait, sdo_resent;
 	int sdo_size;
 	uint8_t sdo_last[40];                /* last client frame, resent when its answer is lost */
 	uint8_t sdo_last_len;
@@ -70,7 +73,7 @@ const char *mn_step_name(int step);
 
 /* Starts an SDO transfer to a CN (the client runs in the async slots); the result lands in
  * cn->sdo_result (0 done, abort code, or 0xFFFFFFFF timeout) when sdo_state is back to idle. */
-int mn_sdo_start(struct mn_cn *c, int write, uint16_t index, uint8_t sub, uint32_t value,
+int mn_sdo_start(struct mn_cn *c, int write, uint16_t index, uint8_t sub, uint64_t value,
 		 int size);
 int mn_sdo_busy(const struct mn_cn *c);
 void mn_iso_feedback(int i);            /* gateware engine: slot i's PRes payload -> pres */

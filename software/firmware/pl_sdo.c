@@ -40,7 +40,8 @@ static int command(const uint8_t *f, int len, uint8_t *out)
 {
 	uint8_t cmd = f[SDO_O_CMD];
 	uint16_t seg = rd16(f + SDO_O_SEGSZ);
-	uint32_t abort = 0, value = 0;
+	uint32_t abort = 0;
+	uint64_t value = 0;
 	int size = 0;
 	my_snr = (my_snr + 1) & 0x3F;
 	int n = reply_header(f, out, CON_VALID, CON_VALID);
@@ -59,11 +60,13 @@ static int command(const uint8_t *f, int len, uint8_t *out)
 			abort = od_read(index, sub, &value, &size);
 		} else if (cmd == SDO_WRITE_BY_INDEX) {
 			int dsize = seg - 4;
-			if (dsize != 1 && dsize != 2 && dsize != 4)
+			if (dsize != 1 && dsize != 2 && dsize != 4 && dsize != 8) {
 				abort = ABORT_LENGTH;
-			else
-				abort = od_write(index, sub, dsize == 1 ? f[34] : dsize == 2 ?
-						 rd16(f + 34) : rd32(f + 34), dsize);
+			} else {
+				for (int i = dsize - 1; i >= 0; i--)
+					value = value << 8 | f[34 + i];
+				abort = od_write(index, sub, value, dsize);
+			}
 		} else {
 			abort = ABORT_UNKNOWN_CMD;
 		}
