@@ -9,6 +9,11 @@ CFLAGS += -I$(FIRMWARE_DIRECTORY) -I. -DFW_VERSION='"$(FW_VERSION)"' -Wall -Werr
 # -O2 instead of LiteX's -Os: the POWERLINK MN turns each PRes around into the next PReq in
 # software, and code speed is cycle time there (the image stays far below the 64 KiB ROM).
 CFLAGS += -O2
+# ... except what is not on that path (console commands, the shell, the .cdc, the object
+# dictionary, the SDO server, PDO mapping: a few copies per frame at most): -Os keeps the
+# image inside the 64 KiB ROM with every core in the build (the plnet MN: 62.9 KiB).
+SMALL_OBJECTS = pl_cmd.o cmd_sys.o shell.o myo.o lh.o od.o pl_cdc.o pl_sdo.o pl_pdo.o
+$(SMALL_OBJECTS): CFLAGS += -Os
 
 # Every .c file of the firmware folder is part of the image; a file for a core that a build
 # does not have compiles to nothing (guarded by that core's CSR_<CORE>_BASE from csr.h).

@@ -9,75 +9,94 @@ struct od_vars od;
 
 #include "od_table.h"
 
-uint64_t od_get(const struct od_entry *e)
+uint64_t od_get(const struct od_ref *r)
 {
-	if (!e->data)
-		return e->def;
-	switch (e->size) {
-	case 1:  return *(uint8_t *)e->data;
-	case 2:  return *(uint16_t *)e->data;
-	case 4:  return *(uint32_t *)e->data;
-	default: return *(uint64_t *)e->data;
+	if (!r->data)
+		return r->def;
+	switch (r->size) {
+	case 1:  return *(uint8_t *)r->data;
+	case 2:  return *(uint16_t *)r->data;
+	case 4:  return *(uint32_t *)r->data;
+	default: return *(uint64_t *)r->data;
 	}
 }
 
-static void put(const struct od_entry *e, uint64_t v)
+static void put(const struct od_ref *r, uint64_t v)
 {
-	switch (e->size) {
-	case 1:  *(uint8_t *)e->data = v; break;
-	case 2:  *(uint16_t *)e->data = v; break;
-	case 4:  *(uint32_t *)e->data = v; break;
-	default: *(uint64_t *)e->data = v; break;
+	switch (r->size) {
+	case 1:  *(uint8_t *)r->data = v; break;
+	case 2:  *(uint16_t *)r->data = v; break;
+	case 4:  *(uint32_t *)r->data = v; break;
+	default: *(uint64_t *)r->data = v; break;
 	}
+}
+
+static void resolve(const struct od_entry *e, unsigned k, uint8_t node_id, struct od_ref *r)
+{
+	r->index = e->index;
+	r->sub = e->sub + k;
+	r->type = e->type;
+	r->size = e->size;
+	r->access = e->access;
+	r->pdo = e->pdo;
+	r->data = e->data ? (uint8_t *)e->data + k * e->stride : 0;
+	r->def = e->nodeid_default ? node_id : e->defs ? e->defs[k] :
+		 (uint64_t)e->def_hi << 32 | e->def_lo;
 }
 
 void od_init(uint8_t node_id)
 {
+	struct od_ref r;
 	memset(&od, 0, sizeof(od));
 	for (int i = 0; i < OD_TABLE_LEN; i++)
-		if (od_table[i].data)
-			put(&od_table[i], od_table[i].nodeid_default ? node_id : od_table[i].def);
+		for (unsigned k = 0; od_table[i].data && k < od_table[i].count; k++) {
+			resolve(&od_table[i], k, node_id, &r);
+			put(&r, r.def);
+		}
 	pdo_init();
 }
 
-const struct od_entry *od_find(uint16_t index, uint8_t sub, int *index_exists)
+uint32_t od_find(uint16_t index, uint8_t sub, struct od_ref *r)
 {
-	*index_exists = 0;
+	uint32_t abort = ABORT_NO_OBJECT;
 	for (int i = 0; i < OD_TABLE_LEN; i++) {
-		if (od_table[i].index != index)
+		const struct od_entry *e = &od_table[i];
+		if (e->index != index)
 			continue;
-		*index_exists = 1;
-		if (od_table[i].sub == sub)
-			return &od_table[i];
+		abort = ABORT_NO_SUBINDEX;
+		if (sub >= e->sub && sub < e->sub + e->count) {
+			resolve(e, sub - e->sub, od.node_id, r);
+			return 0;
+		}
 	}
-	return 0;
+	return abort;
 }
 
 uint32_t od_read(uint16_t index, uint8_t sub, uint64_t *value, int *size)
 {
-	int idx;
-	const struct od_entry *e = od_find(index, sub, &idx);
-	if (!e)
-		return idx ? ABORT_NO_SUBINDEX : ABORT_NO_OBJECT;
-	*size = e->size;
-	*value = od_get(e);
+	struct od_ref r;
+	uint32_t abort = od_find(index, sub, &r);
+	if (abort)
+		return abort;
+	*size = r.size;
+	*value = od_get(&r);
 	return 0;
 }
 
 uint32_t od_write(uint16_t index, uint8_t sub, uint64_t value, int size)
 {
-	int idx;
-	const struct od_entry *e = od_find(index, sub, &idx);
-	if (!e)
-		return idx ? ABORT_NO_SUBINDEX : ABORT_NO_OBJECT;
-	if (e->access != OD_RW)
-		return ABORT_READ_ONLY;
-	if (size != e->size)
-		return ABORT_LENGTH;
-	uint32_t abort = pdo_check_write(e, value);
+	struct od_ref r;
+	uint32_t abort = od_find(index, sub, &r);
 	if (abort)
 		return abort;
-	put(e, value);
+	if (r.access != OD_RW)
+		return ABORT_READ_ONLY;
+	if (size != r.size)
+		return ABORT_LENGTH;
+	abort = pdo_check_write(&r, value);
+	if (abort)
+		return abort;
+	put(&r, value);
 	return 0;
 }
 
@@ -86,10 +105,12 @@ void od_list(void)
 	static const char *const type[] = {"U8", "U16", "U32", "U64", "I16", "I32"};
 	static const char *const access[] = {"const", "ro", "rw"};
 	static const char *const pdo[] = {"no", "RPDO", "TPDO"};
-	for (int i = 0; i < OD_TABLE_LEN; i++) {
-		const struct od_entry *e = &od_table[i];
-		uint64_t v = od_get(e);
-		printf("0x%04x/%u %s %s %s 0x%08x%08x %s\n", e->index, e->sub, type[e->type],
-		       access[e->access], pdo[e->pdo], (unsigned)(v >> 32), (unsigned)v, e->name);
-	}
+	struct od_ref r;
+	for (int i = 0; i < OD_TABLE_LEN; i++)
+		for (unsigned k = 0; k < od_table[i].count; k++) {
+			resolve(&od_table[i], k, od.node_id, &r);
+			uint64_t v = od_get(&r);
+			printf("0x%04x/%u %s %s %s 0x%08x%08x\n", r.index, r.sub, type[r.type],
+			       access[r.access], pdo[r.pdo], (unsigned)(v >> 32), (unsigned)v);
+		}
 }

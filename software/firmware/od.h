@@ -10,17 +10,28 @@ enum { OD_U8, OD_U16, OD_U32, OD_U64, OD_I16, OD_I32 };     /* od.py TYPES */
 enum { OD_CONST, OD_RO, OD_RW };
 enum { OD_PDO_NO, OD_PDO_RPDO, OD_PDO_TPDO };                /* may be mapped into PReq / PRes */
 
+/* A row of the generated table: one sub-object, or a run of an array's sub-objects whose
+ * variables are `stride` bytes apart (motor[k].setpoint, map[k]): 63 rows, not 266, in ROM. */
 struct od_entry {
 	uint16_t index;
-	uint8_t sub;
+	uint8_t sub, count;        /* sub-objects sub .. sub + count - 1 */
 	uint8_t type;
-	uint8_t size;      /* bytes: 1, 2, 4 or 8 */
+	uint8_t size;              /* bytes: 1, 2, 4 or 8 */
 	uint8_t access;
 	uint8_t pdo;
-	uint8_t nodeid_default;   /* default = the node id */
-	void *data;        /* 0: a constant, reads answer def */
+	uint8_t nodeid_default;    /* default = the node id */
+	uint8_t stride;
+	void *data;                /* the first sub's variable; 0: a constant (reads: default) */
+	uint32_t def_lo, def_hi;   /* the default of each sub (two words: no 8-byte padding) */
+	const uint64_t *defs;      /* ... or one default per sub (mapping arrays) */
+};
+
+/* One sub-object, resolved from its row. */
+struct od_ref {
+	uint16_t index;
+	uint8_t sub, type, size, access, pdo;
+	void *data;
 	uint64_t def;
-	const char *name;
 };
 
 /* Motor objects. In a build with MyoControl, motors 0..MYOCONTROL_SETPOINT_COUNT-1 are
@@ -65,18 +76,19 @@ struct od_vars {
 extern struct od_vars od;
 
 void od_init(uint8_t node_id);
-const struct od_entry *od_find(uint16_t index, uint8_t sub, int *index_exists);
-uint64_t od_get(const struct od_entry *e);
+/* 0: found (r filled), else the abort code (no object / no sub-index) */
+uint32_t od_find(uint16_t index, uint8_t sub, struct od_ref *r);
+uint64_t od_get(const struct od_ref *r);
 /* SDO-style access; return 0 or an abort code. */
 uint32_t od_read(uint16_t index, uint8_t sub, uint64_t *value, int *size);
 uint32_t od_write(uint16_t index, uint8_t sub, uint64_t value, int size);
-/* Lists every entry (console `pl od`): index/sub, type, access, PDO, value, name. */
+/* Lists every entry (console `pl od`): index/sub, type, access, PDO, value. */
 void od_list(void);
 
 /* PDO mapping (pl_pdo.c). A write to a mapping or payload-limit object is checked first
  * (DS 301 rules; returns an abort code, and the value is then not stored) and the mapping
  * compiled when sub 0 switches it on. */
-uint32_t pdo_check_write(const struct od_entry *e, uint64_t value);
+uint32_t pdo_check_write(const struct od_ref *r, uint64_t value);
 void pdo_init(void);           /* compiles the mappings in the OD (after od_init) */
 /* PReq payload -> RPDO-mapped objects: entries that lie wholly inside size bytes are
  * applied; returns the motors (bit m) that got a value, *missing = entries beyond size. */

@@ -8,6 +8,7 @@
 
 #include "od.h"
 #include "pl.h"
+#include "pl_cdc.h"
 #include "pl_eth.h"
 #include "pl_mn.h"
 #include "shell.h"
@@ -232,11 +233,21 @@ static int cmd_pl(int argc, char **argv)
 			}
 			first += 2;
 		}
-		if (argc <= first || shell_parse_u32(argv[2], &a)) {
+		if ((argc <= first && !cdc_loaded()) || argc < 3 || shell_parse_u32(argv[2], &a)) {
 			printf("usage: pl mn <cycle-us> [-r <cn-response-ns>] [-m <async-mtu>] "
-			       "[-a <async-response-us>] <cn-id> [cn-id ...]\n");
+			       "[-a <async-response-us>] <cn-id> [cn-id ...]   (no ids: the loaded "
+			       ".cdc's 0x1F81)\n");
 			return 1;
 		}
+		if (cdc_loaded() && cdc_cycle_us() && cdc_cycle_us() != a) {
+			/* the CNs' DCFs carry 0x1006: they would run another cycle than the MN */
+			printf("error: cycle %u us is not the .cdc's 0x1006 (%u us)\n", a,
+			       (unsigned)cdc_cycle_us());
+			return 1;
+		}
+		for (int i = 0; argc <= first && i < cdc_node_count(); i++)
+			if (cdc_node_at(i)->assignment & 1 && n < MN_MAX_CNS)
+				cns[n++] = cdc_node_at(i)->id;
 		for (int i = first; i < argc; i++) {
 			if (shell_parse_u32(argv[i], &b) || b < 1 || b > 239 || n == MN_MAX_CNS) {
 				printf("error: bad CN id '%s'\n", argv[i]);
@@ -398,6 +409,32 @@ static int cmd_pl(int argc, char **argv)
 		}
 		return 0;
 	}
+	if (!strcmp(sub, "cdc")) {
+		/* pl cdc clear | hex <bytes> | done | show: load the MN's concise configuration
+		 * (software/powerlink/cdc.py --console writes these lines) */
+		char err[64];
+		const char *op = argc > 2 ? argv[2] : "show";
+		if (!strcmp(op, "clear") && argc == 3) {
+			cdc_clear();
+		} else if (!strcmp(op, "hex") && argc == 4) {
+			if (cdc_append_hex(argv[3])) {
+				printf("error: cdc: not hex bytes, or beyond its 4096 bytes\n");
+				return 1;
+			}
+		} else if (!strcmp(op, "done") && argc == 3) {
+			if (cdc_finish(err, sizeof(err))) {
+				printf("error: cdc: %s\n", err);
+				return 1;
+			}
+			cdc_show();
+		} else if (!strcmp(op, "show") && argc <= 3) {
+			cdc_show();
+		} else {
+			printf("usage: pl cdc clear | hex <hex bytes> | done | show\n");
+			return 1;
+		}
+		return 0;
+	}
 	if (!strcmp(sub, "pdo")) {
 		pdo_show();
 		return 0;
@@ -406,5 +443,5 @@ static int cmd_pl(int argc, char **argv)
 	return 1;
 }
 SHELL_COMMAND(pl, "POWERLINK: status|node <id>|mn <cycle-us> <cns..>|stop|nodes|stats|log|"
-	      "set|preq|motors|sdo|drop|late|fault|od|pdo", cmd_pl);
+	      "set|preq|motors|sdo|drop|late|fault|od|pdo|cdc", cmd_pl);
 #endif

@@ -12,6 +12,7 @@
 #include <generated/soc.h>
 
 #include "pl.h"
+#include "pl_cdc.h"
 #include "pl_eth.h"
 #include "pl_mn.h"
 #include "shell.h"
@@ -93,7 +94,7 @@ static void boot_again(struct mn_cn *c)
  * the CN booted again. */
 static void boot_failed(struct mn_cn *c, const char *why, unsigned a, unsigned b)
 {
-	char w[40];
+	char w[64];
 	snprintf(w, sizeof(w), why, a, b);
 	pl_log("CN %u %s failed: %s", c->id, mn_step_name(c->step), w);
 	boot_again(c);
@@ -152,8 +153,16 @@ int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns, uint32_t response_
 	mn.threshold = 24;                 /* three consecutive misses */
 	mn.ncns = ncns;
 	for (int i = 0; i < ncns; i++) {
+		const struct cdc_node *cfg = cdc_node(cns[i]);
 		mn.cn[i].id = cns[i];
 		mn.cn[i].preq_motors = PL_MOTORS;
+		if (cfg && cfg->preq_limit) {
+			/* its PReq is as long as the .cdc's 0x1F8B says (the CN's RPDO mapping
+			 * expects that size): the setpoints in the default layout, cut or padded */
+			mn.cn[i].preq_bytes = cfg->preq_limit;
+			mn.cn[i].preq_motors = cfg->preq_limit / PREQ_MOTOR_BYTES < PL_MOTORS ?
+					       cfg->preq_limit / PREQ_MOTOR_BYTES : PL_MOTORS;
+		}
 		cn_reset(&mn.cn[i]);
 	}
 	mn.st.period_min_us = 0xFFFFFFFF;
@@ -203,9 +212,24 @@ static void sdo_done(struct mn_cn *c, uint32_t result)
 		pl_log("sdo to CN %u timed out", c->id);
 		c->sdo_state = SDO_IDLE;
 	}
-	if (c->step == CN_SDO && result)      /* the boot's 0x1006 write */
-		boot_failed(c, result == 0xFFFFFFFF ? "SDO 0x1006 timeout" :
-			    "SDO 0x1006 abort 0x%08x", (unsigned)result, 0);
+	if (c->step != CN_SDO)
+		return;
+	/* the boot's configuration (pl_cdc.c): 0x1006, or the .cdc's entries and the verify
+	 * reads of 0x1020; any abort, timeout or mismatch fails the step */
+	struct cdc_xfer x;
+	char why[48];
+	if (result) {
+		snprintf(why, sizeof(why), result == 0xFFFFFFFF ? "SDO 0x%04x/%u timeout" :
+			 "SDO 0x%04x/%u abort 0x%08x", c->sdo_index, c->sdo_sub, (unsigned)result);
+		boot_failed(c, why, 0, 0);
+	} else if (cdc_transfer(c->id, mn.cycle_us, c->cfg_k, &x) && x.verify &&
+		   (uint32_t)c->sdo_value != x.expect) {
+		snprintf(why, sizeof(why), "0x1020/%u = %u, the .cdc expects %u", x.sub,
+			 (unsigned)c->sdo_value, (unsigned)x.expect);
+		boot_failed(c, why, 0, 0);
+	} else {
+		c->cfg_k++;
+	}
 }
 
 /* Builds the client's next SDO frame for the MN's async slot, or returns 0. */
@@ -382,10 +406,11 @@ static void plan_async(void)
 	struct mn_cn *sel = 0;
 	for (int k = 0; k < mn.ncns && !sel; k++) {
 		struct mn_cn *c = &mn.cn[(rr + k) % mn.ncns];
-		if (c->step == CN_SDO && !c->sdo_cmd) {
-			/* boot step: configure the cycle length (0x1006) */
-			mn_sdo_start(c, 1, 0x1006, 0, mn.cycle_us, 4);
-		}
+		struct cdc_xfer x;
+		if (c->step == CN_SDO && !c->sdo_cmd &&
+		    cdc_transfer(c->id, mn.cycle_us, c->cfg_k, &x))
+			/* boot step: its configuration, one transfer after the other */
+			mn_sdo_start(c, x.write, x.index, x.sub, x.value, x.size);
 		if (async_for(c, &svid, &own))
 			sel = c;
 	}
@@ -670,13 +695,21 @@ void mn_frame(const uint8_t *f, int len)
 		if (c->step == CN_STATUS && c->nmt == ST_PREOP2) {
 			c->in_iso = 1;
 			c->thr = 0;
+			c->cfg_k = 0;
 			set_step(c, CN_SDO);
 		}
 		break;
 	case SV_SDO:
 		sdo_client_rx(c, f, len);
-		if (c->step == CN_SDO && !c->sdo_cmd)   /* (a failed write went to boot_failed) */
-			set_step(c, CN_ENABLE_RTO);
+		if (c->step == CN_SDO && !c->sdo_cmd) {  /* (a failed one went to boot_failed) */
+			struct cdc_xfer x;
+			if (!cdc_transfer(c->id, mn.cycle_us, c->cfg_k, &x)) {
+				if (cdc_node(c->id))
+					pl_log("CN %u configured from the .cdc (%u transfers)", c->id,
+					       c->cfg_k);
+				set_step(c, CN_ENABLE_RTO);
+			}
+		}
 		break;
 	default:
 		mn.st.unexpected++;

@@ -15,6 +15,8 @@ struct mn_cn {
 	uint16_t preq_bytes;                 /* PReq payload size (pl preq ... [bytes]): the
 	                                      * motors, zero-padded to this; 0 = 5 x motors */
 	uint16_t thr;                        /* loss threshold counter (+8 miss, -1 ok) */
+	uint16_t cfg_k;                      /* step sdo: next transfer of its configuration
+	                                      * (pl_cdc.c cdc_transfer) */
 	uint32_t boots, losses, pres_ok, pres_miss, step_cycle;
 	uint32_t retries;                    /* boot steps that failed (timeout, abort): booted again */
 	uint32_t fallbacks;                  /* reported a lower NMT state than its boot step needs */
@@ -36,7 +38,8 @@ struct mn_cn {
 	uint64_t sdo_value;                  /* up to 8 bytes: a PDO mapping entry is a u64 */
 	uint32_t sdo_result, sdo_wait, sdo_resent;
 	int sdo_size;
-	uint8_t sdo_last[40];                /* last client frame, resent when its answer is lost */
+	uint8_t sdo_last[SDO_O_DATA + 4 + 8]; /* last client frame (an 8-byte write at most),
+	                                      * resent when its answer is lost */
 	uint8_t sdo_last_len;
 };
 

@@ -37,38 +37,42 @@ static uint32_t check_entry(int is_tx, uint64_t m, struct item *it)
 {
 	uint16_t index = m, off = m >> 32, len = m >> 48;
 	uint8_t sub = m >> 16;
-	int idx;
+	struct od_ref r;
 	it->var = 0;
 	if (!m)
 		return 0;
-	const struct od_entry *e = od_find(index, sub, &idx);
-	if (!e || !e->data)
+	if (od_find(index, sub, &r) || !r.data)
 		return refuse(ABORT_NO_OBJECT, "0x%04x/%u does not exist", index, sub);
-	if (e->pdo != (is_tx ? OD_PDO_TPDO : OD_PDO_RPDO))
+	if (r.pdo != (is_tx ? OD_PDO_TPDO : OD_PDO_RPDO))
 		return refuse(ABORT_NOT_MAPPABLE, is_tx ? "0x%04x/%u is not TPDO-mappable" :
 			      "0x%04x/%u is not RPDO-mappable", index, sub);
-	if ((off | len) & 7 || len != 8 * e->size)
+	if ((off | len) & 7 || len != 8 * r.size)
 		return refuse(ABORT_GENERAL, "entry of 0x%04x: %u bits, not the object's length",
 			      index, len);
-	it->var = e->data;
+	it->var = r.data;
 	it->off = off / 8;
-	it->size = e->size;
+	it->size = r.size;
 	it->motor = -1;
-	if ((uint8_t *)e->data >= (uint8_t *)od.motor &&
-	    (uint8_t *)e->data < (uint8_t *)(od.motor + PL_MOTORS))
-		it->motor = ((uint8_t *)e->data - (uint8_t *)od.motor) / sizeof(od.motor[0]);
+	if ((uint8_t *)r.data >= (uint8_t *)od.motor &&
+	    (uint8_t *)r.data < (uint8_t *)(od.motor + PL_MOTORS))
+		it->motor = ((uint8_t *)r.data - (uint8_t *)od.motor) / sizeof(od.motor[0]);
 	return 0;
 }
 
 /* The gateware assist moves the PReq/PRes payload in its fixed 12-motor layout: it can only
  * run the default mapping (off = 0 is accepted: the standard MN's first step). */
+static uint64_t default_of(uint16_t index, uint8_t sub)
+{
+	struct od_ref r;
+	return od_find(index, sub, &r) ? 0 : r.def;
+}
+
 static int is_default(const struct od_pdo_map *map, uint16_t index, unsigned n)
 {
-	int idx;
-	if (n != od_find(index, 0, &idx)->def)
+	if (n != default_of(index, 0))
 		return 0;
 	for (unsigned k = 1; k <= n; k++)
-		if (map->map[k - 1] != od_find(index, k, &idx)->def)
+		if (map->map[k - 1] != default_of(index, k))
 			return 0;
 	return 1;
 }
@@ -79,16 +83,14 @@ static uint32_t configure(int is_tx, unsigned n)
 	unsigned limit = is_tx ? od.pres_limit : od.preq_limit;
 	uint16_t index = is_tx ? 0x1A00 : 0x1600;
 	struct compiled c = {0, 0, {{0}}};
-	int idx;
 	if (n > OD_PDO_ENTRIES)
 		return refuse(ABORT_VALUE_HIGH, "0x%04x/0 = %u: more entries than it has", index, n);
 #ifdef CSR_PL_CN_BASE
 	if (n && !is_default(map, index, n))
 		return refuse(ABORT_INTERNAL, "0x%04x: the gateware assist takes only the default "
-			      "%u-entry mapping", index, (unsigned)od_find(index, 0, &idx)->def);
+			      "%u-entry mapping", index, (unsigned)default_of(index, 0));
 #else
 	(void)is_default;
-	(void)idx;
 #endif
 	for (unsigned k = 0; k < n; k++) {
 		struct item *it = &c.item[c.n];
@@ -111,7 +113,7 @@ static uint32_t configure(int is_tx, unsigned n)
 	return 0;
 }
 
-uint32_t pdo_check_write(const struct od_entry *e, uint64_t v)
+uint32_t pdo_check_write(const struct od_ref *e, uint64_t v)
 {
 	int is_tx = e->index == 0x1A00 || e->index == 0x1800;
 	const struct od_pdo_map *map = is_tx ? &od.tpdo : &od.rpdo;

@@ -1,7 +1,7 @@
 """Concise device configuration (.cdc) writer: a readable YAML network description ->
 the binary mnobd.cdc that openPOWERLINK's MN reads (and openCONFIGURATOR writes).
 
-    python -m software.powerlink.cdc network.yaml -o mnobd.cdc [--dump]
+    python -m software.powerlink.cdc network.yaml -o mnobd.cdc [--dump] [--console]
 
 Format (little-endian): u32 number of entries, then per entry u16 index, u8 subindex,
 u32 size, size data bytes. The MN's file holds its own objects and, per CN, 0x1F22/<node> =
@@ -199,11 +199,20 @@ def dump(blob, indent=""):
     return lines
 
 
+def console_lines(blob, per_line=56):
+    """The MN console commands that load blob (`pl cdc`, pl_cdc.c): the shell takes lines of
+    up to 127 characters, so 56 bytes (112 hex digits) per `pl cdc hex`."""
+    return (["pl cdc clear"] + [f"pl cdc hex {blob[i:i + per_line].hex()}"
+                                for i in range(0, len(blob), per_line)] + ["pl cdc done"])
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("network", help="YAML network description")
     ap.add_argument("-o", "--out", default="mnobd.cdc", help="concise DCF to write")
     ap.add_argument("--dump", action="store_true", help="print the entries written")
+    ap.add_argument("--console", action="store_true",
+                    help="print the MN console commands that load it (pl cdc ...)")
     args = ap.parse_args(argv)
     try:
         with open(args.network) as f:
@@ -214,6 +223,8 @@ def main(argv=None):
         f.write(blob)
     if args.dump:
         print("\n".join(dump(blob)))
+    if args.console:
+        print("\n".join(console_lines(blob)))
     print(f"{args.out}: {len(blob)} bytes")
 
 

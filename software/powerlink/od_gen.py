@@ -19,23 +19,60 @@ except ImportError:          # run as a script by the firmware Makefile
 HEADER = "Generated from software/powerlink/od.py by od_gen.py. Do not edit."
 
 
+def _runs(obj):
+    """An object's sub-objects as table rows: an array's subs 1..n that differ only in their
+    variable's element (motor[k], map[k]) are one row (count, stride), to keep the ROM table
+    small; everything else is a row of its own."""
+    rows, subs = [], list(obj.subs)
+    while subs:
+        s = subs.pop(0)
+        run = [s]
+        if obj.kind == "ARRAY" and s.sub and s.var and "[" in s.var:
+            while subs and (subs[0].type, subs[0].access, subs[0].pdo) == (s.type, s.access,
+                                                                           s.pdo) \
+                    and subs[0].var == _element(s.var, len(run)):
+                run.append(subs.pop(0))
+        rows.append(run)
+    return rows
+
+
+def _element(var, k):
+    """var with its first index moved on by k: motor[0].setpoint -> motor[k].setpoint."""
+    base, rest = var.split("[", 1)
+    i, tail = rest.split("]", 1)
+    return f"{base}[{int(i) + k}]{tail}"
+
+
 def c_table():
-    """od_table.h: the table od.c walks, and a compile-time check of each variable's C type
-    against the object's data type (a mismatch is a build error)."""
+    """od_table.h: the rows od.c walks, the per-sub defaults of mapping arrays, and a
+    compile-time check of each variable's C type against the object's data type (a mismatch
+    is a build error)."""
     lines = [f"/* {HEADER} */", "#include <stdint.h>", ""]
-    rows, checks = [], []
+    rows, checks, defs = [], [], []
     for obj, s in od.entries():
-        ctype, size = od.TYPES[s.type][1:]
+        ctype = od.TYPES[s.type][1]
         if s.var is not None:
             lv = f"od.{s.var}"
             checks.append(f"_Static_assert(_Generic({lv}, {ctype}: 1, default: 0), "
                           f"\"0x{obj.index:04X}/{s.sub}: {lv} is not {ctype}\");")
-        data = f"&od.{s.var}" if s.var is not None else "0"
-        nodeid = s.default == od.NODEID
-        default = 0 if nodeid else s.default
-        rows.append(f"\t{{0x{obj.index:04x}, {s.sub}, OD_{s.type}, {size}, "
-                    f"OD_{s.access.upper()}, OD_PDO_{s.pdo.upper()}, {int(nodeid)}, {data}, "
-                    f"0x{default:x}ull, \"{s.name}\"}},")
+    for obj in sorted(od.OBJECTS, key=lambda o: o.index):
+        for run in _runs(obj):
+            s = run[0]
+            size = od.TYPES[s.type][2]
+            data = f"&od.{s.var}" if s.var is not None else "0"
+            stride = f"sizeof(od.{s.var.split('[')[0]}[0])" if len(run) > 1 else "0"
+            nodeid = s.default == od.NODEID
+            values = [0 if x.default == od.NODEID else x.default for x in run]
+            table = "0"
+            if len(set(values)) > 1:
+                table = f"od_defs_{obj.index:04x}_{s.sub}"
+                defs.append(f"static const uint64_t {table}[{len(run)}] = {{" +
+                            ", ".join(f"0x{v:x}ull" for v in values) + "};")
+                values = [0]
+            rows.append(f"\t{{0x{obj.index:04x}, {s.sub}, {len(run)}, OD_{s.type}, {size}, "
+                        f"OD_{s.access.upper()}, OD_PDO_{s.pdo.upper()}, {int(nodeid)}, "
+                        f"{stride}, {data}, 0x{values[0] & 0xFFFFFFFF:x}u, "
+                        f"0x{values[0] >> 32:x}u, {table}}},  /* {s.name} */")
     # an array variable holds exactly the sub-objects that point into it
     bases = {}
     for obj, s in od.entries():
@@ -45,8 +82,8 @@ def c_table():
     for base, n in bases.items():
         checks.append(f"_Static_assert(sizeof(od.{base}) == {n} * sizeof(od.{base}[0]), "
                       f"\"od.{base} does not have {n} elements\");")
-    lines += checks + ["", f"#define OD_TABLE_LEN {len(rows)}",
-                       "static const struct od_entry od_table[OD_TABLE_LEN] = {"]
+    lines += checks + [""] + defs + ["", f"#define OD_TABLE_LEN {len(rows)}",
+                                     "static const struct od_entry od_table[OD_TABLE_LEN] = {"]
     lines += rows + ["};", ""]
     return "\n".join(lines)
 

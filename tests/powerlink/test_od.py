@@ -17,8 +17,10 @@ REPO = Path(__file__).resolve().parents[2]
 GEN = REPO / "software" / "powerlink" / "od_gen.py"
 NS = {"x": "http://www.ethernet-powerlink.org"}
 XSI = "{http://www.w3.org/2001/XMLSchema-instance}type"
-ROW = re.compile(r'^\t\{0x([0-9a-f]{4}), (\d+), OD_(\w+), (\d), OD_(\w+), OD_PDO_(\w+), ([01]), '
-                 r'(0|&od\.\S+), 0x([0-9a-f]+)ull, "(\w+)"\},$', re.M)
+ROW = re.compile(r'^\t\{0x([0-9a-f]{4}), (\d+), (\d+), OD_(\w+), (\d), OD_(\w+), OD_PDO_(\w+), '
+                 r'([01]), (0|sizeof\(od\.[\w.]+\[0\]\)), (0|&od\.\S+), 0x([0-9a-f]+)u, '
+                 r'0x([0-9a-f]+)u, (0|od_defs_\w+)\},  /\* (\w+) \*/$', re.M)
+DEFS = re.compile(r"^static const uint64_t (od_defs_\w+)\[(\d+)\] = \{(.*)\};$", re.M)
 
 
 def generate(kind, out):
@@ -28,12 +30,23 @@ def generate(kind, out):
 
 
 def c_rows(text):
+    """{(index, sub): fields} of every sub-object in the generated table (a row may stand
+    for a run of an array's sub-objects, with one default each from an od_defs array)."""
+    defs = {name: [int(v.strip().rstrip("ul"), 16) for v in body.split(",")]
+            for name, n, body in DEFS.findall(text)}
     rows = {}
     for m in ROW.finditer(text):
-        index, sub, typ, size, access, pdo, nodeid, data, default, name = m.groups()
-        rows[int(index, 16), int(sub)] = dict(
-            type=typ, size=int(size), access=access.lower(), pdo=pdo, name=name,
-            default="$NODEID" if nodeid == "1" else int(default, 16), const=data == "0")
+        index, sub, count, typ, size, access, pdo, nodeid, stride, data, lo, hi, table, name = \
+            m.groups()
+        count = int(count)
+        assert (count > 1) == (stride != "0"), m.group(0)
+        values = defs[table] if table != "0" else [int(hi, 16) << 32 | int(lo, 16)] * count
+        assert len(values) == count, m.group(0)
+        for k in range(count):
+            rows[int(index, 16), int(sub) + k] = dict(
+                type=typ, size=int(size), access=access.lower(), pdo=pdo,
+                name=name if count == 1 else None,
+                default="$NODEID" if nodeid == "1" else values[k], const=data == "0")
     return rows
 
 
@@ -72,7 +85,8 @@ def test_every_c_entry_is_in_the_xdd_with_the_same_type_access_default(generated
     c_text, xdd_text, _ = generated
     rows = c_rows(c_text)
     n = int(re.search(r"#define OD_TABLE_LEN (\d+)", c_text).group(1))
-    assert len(rows) == n == sum(len(o.subs) for o in od.OBJECTS), "a table row was not parsed"
+    assert len(ROW.findall(c_text)) == n, "a table row was not parsed"
+    assert len(rows) == sum(len(o.subs) for o in od.OBJECTS)
     _, objs = xdd_objects(xdd_text)
     assert set(objs) == set(rows), set(objs) ^ set(rows)
     for key, r in rows.items():
@@ -83,7 +97,7 @@ def test_every_c_entry_is_in_the_xdd_with_the_same_type_access_default(generated
         assert x["accessType"] == r["access"], where
         assert xdd_default(x["defaultValue"]) == r["default"], where
         assert x["PDOmapping"] == r["pdo"].replace("NO", "no"), where
-        assert x["name"] == r["name"], where
+        assert r["name"] is None or x["name"] == r["name"], where
         assert r["access"] != "rw" or not r["const"], f"{where}: writable but no variable"
 
 

@@ -65,22 +65,22 @@ def setpoints(cn):
 
 
 def test_firmware_listing_matches_the_builds_xdd(plnet):
-    """`pl od` lists the table the firmware runs (type, access, PDO, value, name); right after
+    """`pl od` lists the table the firmware runs (type, access, PDO, value); right after
     `pl node` every value is its default: all agree with the XDD this build generated."""
     mn, cn1, cn2 = plnet.nodes
     assert "NOT_ACTIVE" in cn1.cmd("pl node 1")
     assert "NOT_ACTIVE" in cn2.cmd("pl node 2")
     with open(f"{BUILD}/docs/roboy_cn.xdd") as f:
         _, objs = xdd_objects(f.read())
-    lines = re.findall(r"^0x([0-9a-f]{4})/(\d+) (\w+) (\w+) (\w+) 0x([0-9a-f]{16}) (\w+)$",
+    lines = re.findall(r"^0x([0-9a-f]{4})/(\d+) (\w+) (\w+) (\w+) 0x([0-9a-f]{16})$",
                        cn1.cmd("pl od", 180), re.M)
     assert len(lines) == len(objs), (len(lines), len(objs))
     codes = {"U8": 0x5, "U16": 0x6, "U32": 0x7, "U64": 0x1B, "I16": 0x3, "I32": 0x4}
-    for index, sub, typ, access, pdo, value, name in lines:
+    for index, sub, typ, access, pdo, value in lines:
         key = (int(index, 16), int(sub))
         x = objs[key]
-        assert (codes[typ], access, pdo, name) == (int(x["dataType"], 16), x["accessType"],
-                                                   x["PDOmapping"], x["name"]), key
+        assert (codes[typ], access, pdo) == (int(x["dataType"], 16), x["accessType"],
+                                             x["PDOmapping"]), key
         if key != (0x1F8C, 0):                   # the NMT state itself
             d = xdd_default(x["defaultValue"])
             assert int(value, 16) == (1 if d == "$NODEID" else d), key
