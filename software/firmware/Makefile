@@ -11,7 +11,7 @@ CFLAGS += -I$(FIRMWARE_DIRECTORY) -I. -DFW_VERSION='"$(FW_VERSION)"' -Wall -Werr
 CFLAGS += -O2
 # ... except what is not on that path (console commands, the shell, the .cdc, the object
 # dictionary, the SDO server, PDO mapping: a few copies per frame at most): -Os keeps the
-# image inside the 64 KiB ROM with every core in the build (the plnet MN: 62.9 KiB).
+# image well inside the 64 KiB ROM with every core in the build (docs/powerlink.md).
 SMALL_OBJECTS = pl_cmd.o cmd_sys.o shell.o myo.o lh.o od.o pl_cdc.o pl_sdo.o pl_pdo.o
 $(SMALL_OBJECTS): CFLAGS += -Os
 

@@ -72,13 +72,22 @@ static int cmd_regs(int argc, char **argv)
 	}
 	for (int i = 0; i < REGTABLE_LEN; i++) {
 		const struct regdesc *r = &regtable[i];
-		if (strncmp(r->name, filter, strlen(filter)))
-			continue;
-		printf("0x%08lx %-32s %s 0x", (unsigned long)r->addr, r->name, r->ro ? "ro" : "rw");
-		for (int w = 0; w < r->words; w++)
-			printf("%08lx", (unsigned long)csr_read_simple(r->addr + 4 * w));
-		printf("\n");
-		shown++;
+		/* a row with a count stands for registers <name>0 .. <name><count-1> */
+		for (unsigned k = 0; k < (r->count ? r->count : 1u); k++) {
+			char name[48];
+			unsigned long addr = r->addr + 4ul * r->words * k;
+			if (r->count)
+				snprintf(name, sizeof(name), "%s%u", r->name, k);
+			else
+				snprintf(name, sizeof(name), "%s", r->name);
+			if (strncmp(name, filter, strlen(filter)))
+				continue;
+			printf("0x%08lx %-32s %s 0x", addr, name, r->ro ? "ro" : "rw");
+			for (int w = 0; w < r->words; w++)
+				printf("%08lx", (unsigned long)csr_read_simple(addr + 4 * w));
+			printf("\n");
+			shown++;
+		}
 	}
 	if (!shown) {
 		printf("error: no register starts with '%s'\n", filter);

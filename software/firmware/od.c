@@ -56,20 +56,28 @@ void od_init(uint8_t node_id)
 	pdo_init();
 }
 
+/* The rows are sorted by index and sub: a binary search for the index's first row (the CN
+ * compiles its 84 default mapping entries at every reset, in a simulation at ~1 % speed). */
 uint32_t od_find(uint16_t index, uint8_t sub, struct od_ref *r)
 {
-	uint32_t abort = ABORT_NO_OBJECT;
-	for (int i = 0; i < OD_TABLE_LEN; i++) {
-		const struct od_entry *e = &od_table[i];
-		if (e->index != index)
-			continue;
-		abort = ABORT_NO_SUBINDEX;
+	int lo = 0, hi = OD_TABLE_LEN;
+	while (lo < hi) {
+		int mid = (lo + hi) / 2;
+		if (od_table[mid].index < index)
+			lo = mid + 1;
+		else
+			hi = mid;
+	}
+	if (lo == OD_TABLE_LEN || od_table[lo].index != index)
+		return ABORT_NO_OBJECT;
+	for (; lo < OD_TABLE_LEN && od_table[lo].index == index; lo++) {
+		const struct od_entry *e = &od_table[lo];
 		if (sub >= e->sub && sub < e->sub + e->count) {
 			resolve(e, sub - e->sub, od.node_id, r);
 			return 0;
 		}
 	}
-	return abort;
+	return ABORT_NO_SUBINDEX;
 }
 
 uint32_t od_read(uint16_t index, uint8_t sub, uint64_t *value, int *size)

@@ -77,7 +77,7 @@ static int is_default(const struct od_pdo_map *map, uint16_t index, unsigned n)
 	return 1;
 }
 
-static uint32_t configure(int is_tx, unsigned n)
+static uint32_t configure(int is_tx, unsigned n, int is_init)
 {
 	struct od_pdo_map *map = is_tx ? &od.tpdo : &od.rpdo;
 	unsigned limit = is_tx ? od.pres_limit : od.preq_limit;
@@ -86,11 +86,12 @@ static uint32_t configure(int is_tx, unsigned n)
 	if (n > OD_PDO_ENTRIES)
 		return refuse(ABORT_VALUE_HIGH, "0x%04x/0 = %u: more entries than it has", index, n);
 #ifdef CSR_PL_CN_BASE
-	if (n && !is_default(map, index, n))
+	if (n && !is_init && !is_default(map, index, n))
 		return refuse(ABORT_INTERNAL, "0x%04x: the gateware assist takes only the default "
 			      "%u-entry mapping", index, (unsigned)default_of(index, 0));
 #else
 	(void)is_default;
+	(void)is_init;
 #endif
 	for (unsigned k = 0; k < n; k++) {
 		struct item *it = &c.item[c.n];
@@ -122,7 +123,7 @@ uint32_t pdo_check_write(const struct od_ref *e, uint64_t v)
 	case 0x1600:
 	case 0x1A00:
 		if (e->sub == 0)
-			return configure(is_tx, v);
+			return configure(is_tx, v, 0);
 		if (map->count)
 			return refuse(ABORT_PARAM_INCOMPAT, "0x%04x/%u written while sub 0 != 0",
 				      e->index, e->sub);
@@ -150,7 +151,7 @@ uint32_t pdo_check_write(const struct od_ref *e, uint64_t v)
 void pdo_init(void)
 {
 	rx.n = rx.bytes = tx.n = tx.bytes = 0;
-	if (configure(0, od.rpdo.count) || configure(1, od.tpdo.count))
+	if (configure(0, od.rpdo.count, 1) || configure(1, od.tpdo.count, 1))
 		pl_log("pdo: the default mapping does not compile");   /* od.py is wrong */
 	why[0] = 0;
 }

@@ -85,7 +85,10 @@ def test_every_c_entry_is_in_the_xdd_with_the_same_type_access_default(generated
     c_text, xdd_text, _ = generated
     rows = c_rows(c_text)
     n = int(re.search(r"#define OD_TABLE_LEN (\d+)", c_text).group(1))
-    assert len(ROW.findall(c_text)) == n, "a table row was not parsed"
+    found = ROW.findall(c_text)
+    assert len(found) == n, "a table row was not parsed"
+    keys = [(int(r[0], 16), int(r[1])) for r in found]
+    assert keys == sorted(keys), "od_find's binary search needs rows in index/sub order"
     assert len(rows) == sum(len(o.subs) for o in od.OBJECTS)
     _, objs = xdd_objects(xdd_text)
     assert set(objs) == set(rows), set(objs) ^ set(rows)
