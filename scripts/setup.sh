@@ -8,7 +8,8 @@ VENV=${VENV:-$ROOT/.venv}
 STAMP=$VENV/.setup-stamp
 
 APT_PKGS=(verilator gcc-riscv64-unknown-elf binutils-riscv64-unknown-elf libevent-dev
-          libjson-c-dev zlib1g-dev build-essential iverilog tshark iproute2 python3-venv)
+          libjson-c-dev zlib1g-dev build-essential iverilog tshark iproute2 python3-venv
+          chromium chromium-driver npm)
 
 need_apt=()
 for p in "${APT_PKGS[@]}"; do
@@ -27,7 +28,7 @@ if [ ${#need_apt[@]} -gt 0 ]; then
     || { echo "[setup] ERROR: apt-get could not install: ${need_apt[*]}" >&2; exit 1; }
 fi
 
-for tool in verilator riscv64-unknown-elf-gcc iverilog tshark; do
+for tool in verilator riscv64-unknown-elf-gcc iverilog tshark chromium chromedriver npm; do
   command -v "$tool" >/dev/null || { echo "[setup] ERROR: '$tool' missing after apt install" >&2; exit 1; }
 done
 
@@ -46,4 +47,19 @@ if [ ! -f "$STAMP" ] || [ "$REQ" -nt "$STAMP" ] || [ "$ROOT/pyproject.toml" -nt 
     || { echo "[setup] ERROR: pip could not install the project itself" >&2; exit 1; }
   touch "$STAMP"
 fi
+# The dashboard's plotting library, bundled locally (the page loads nothing from the internet):
+# the pinned npm package, unpacked into an ignored folder.
+UPLOT=1.6.32
+VENDOR=$ROOT/software/dashboard/static/vendor
+if [ ! -f "$VENDOR/.uplot-$UPLOT" ]; then
+  echo "[setup] npm: fetching uplot@$UPLOT for the dashboard"
+  tmp=$(mktemp -d)
+  (cd "$tmp" && npm pack "uplot@$UPLOT" --silent >/dev/null && tar xzf "uplot-$UPLOT.tgz") \
+    || { rm -rf "$tmp"; echo "[setup] ERROR: npm could not fetch uplot@$UPLOT" >&2; exit 1; }
+  mkdir -p "$VENDOR"
+  cp "$tmp/package/dist/uPlot.iife.min.js" "$tmp/package/dist/uPlot.min.css" "$tmp/package/LICENSE" "$VENDOR/"
+  rm -rf "$tmp"
+  touch "$VENDOR/.uplot-$UPLOT"
+fi
+
 echo "[setup] ok: $("$VENV/bin/python" -c 'import amaranth, litex, migen; print("amaranth", amaranth.__version__)')"
