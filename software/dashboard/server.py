@@ -355,6 +355,8 @@ class Dashboard:
                 return
             self._step = {"type": "step", "motor": motor, "target": target, "samples": samples}
             self._push(self._step)
+            self._push({"type": "info", "text": f"step motor {motor} to {target}: {len(samples)} samples, "
+                                                f"last position {samples[-1][1]}"})
         asyncio.ensure_future(run())
         return web.json_response({"ok": True, "started": True})
 

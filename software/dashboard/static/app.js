@@ -65,10 +65,14 @@ function ratesTable(rates) {
 
 function anglePlot(key, sensors) {
   const el = document.createElement("div");
-  $("angleplots").appendChild(el);
+  el.dataset.key = key;
+  const box = $("angleplots");
+  // plots in key order (object, then A0 A1 B0 B1), whatever order the sweeps arrived in
+  const after = [...box.children].find(c => c.dataset.key > key);
+  box.insertBefore(el, after || null);
   const series = [{}].concat(sensors.map(s => ({label: "s" + s, stroke: `hsl(${(s * 47) % 360},70%,45%)`,
-                                              points: {show: false}})));
-  const opts = {title: `${key} angle [rad]`, width: 520, height: 150, series,
+                                              spanGaps: true, points: {show: false}})));
+  const opts = {title: `${key} angle [rad]`, width: 520, height: 120, series,
                 scales: {x: {time: false}}, legend: {show: false}};
   return {u: new uPlot(opts, [[]].concat(sensors.map(() => [])), el), sensors, el};
 }
