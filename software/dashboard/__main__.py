@@ -14,6 +14,26 @@ from software.darkroom.errors import DarkRoomError
 SOURCES = ("recording", "drec", "sim", "live")
 
 
+class _Help(argparse.HelpFormatter):
+    """Show a default only where there is one."""
+
+    def _get_help_string(self, action):
+        h = action.help or ""
+        if action.default not in (None, False, argparse.SUPPRESS) and "default" not in h:
+            h += " (default: %(default)s)"
+        return h
+
+
+def _port(s):
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number, got {s!r}") from None
+    if not 0 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"must be in 0..65535, got {v}")
+    return v
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):
         self.exit(2, f"error: {self.prog}: {message}\n")
@@ -30,7 +50,7 @@ def _hostport(s):
 def build_parser():
     p = _Parser(prog="python -m software.dashboard",
                 description="DarkRoom + MyoControl dashboard in the browser (docs/dashboard.md)",
-                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                formatter_class=_Help)
     p.add_argument("--source", choices=SOURCES, default="recording",
                    help="recording: a libsurvive .rec.gz (+ .rec.json); drec: a .drec file; "
                         "sim: the host simulator; live: UDP words + OOTX UART (LiveSession)")
@@ -40,7 +60,7 @@ def build_parser():
     p.add_argument("--objects", help="drec / sim / live: object config (.json/.yaml); live needs it")
     p.add_argument("--stations", help="drec: stations file (default: the .drec header's)")
     p.add_argument("--motion", choices=("wander", "circle"), default="wander", help="sim: trajectory")
-    p.add_argument("--udp", type=_hostport, default=("127.0.0.1", 5005), metavar="HOST:PORT",
+    p.add_argument("--udp", type=_hostport, default="127.0.0.1:5005", metavar="HOST:PORT",
                    help="live: where the words arrive")
     p.add_argument("--ootx", metavar="URL", help="live: OOTX UART bridge, a pyserial URL "
                                                   "(make sim: socket://127.0.0.1:2346)")
@@ -50,9 +70,9 @@ def build_parser():
                                                        "--allow-remote)")
     p.add_argument("--allow-remote", action="store_true",
                    help="allow a non-loopback --host (the page has no authentication)")
-    p.add_argument("--port", type=int, default=8050, help="HTTP port (0: any free port)")
+    p.add_argument("--port", type=_port, default=8050, help="HTTP port (0: any free port)")
     p.add_argument("--record-dir", default="build/dashboard", help="where the record button writes")
-    p.add_argument("--duration", type=float, default=0, help="stop after this many s (0: until Ctrl-C)")
+    p.add_argument("--duration", type=float, default=0, help="stop after this many s; 0: until Ctrl-C")
     return p
 
 

@@ -41,8 +41,8 @@ class MotorConsole:
     def __init__(self, console, poll_s=1.0, lock=None, history=600):
         if isinstance(console, str):
             from soc.console import Console
-            console = Console(console, timeout=30)
-            console.wait_prompt(timeout=120)
+            console = Console(console, timeout=5)
+            console.wait_prompt(timeout=60)
         self.con, self.poll_s = console, poll_s
         self.lock = lock or threading.Lock()
         self.rows, self.error = [], None
