@@ -85,7 +85,9 @@ class Dashboard:
         self._ootx_bus = {}
         self._pose_times = deque(maxlen=200)
         self._record = None
+        self._rec_lock = threading.Lock()
         self._step = None
+        self._calib_result = None
         self.errors = deque(maxlen=20)
         self._clients = set()
         self._loop = None
@@ -98,9 +100,11 @@ class Dashboard:
     def _on(self, topic):
         def cb(payload):
             now = time.time()
-            rec = self._record
-            if rec is not None:
-                rec.write(json.dumps({"wall": now, "topic": topic, "payload": payload}) + "\n")
+            if self._record is not None:
+                line = _dumps({"wall": now, "topic": topic, "payload": payload}) + "\n"
+                with self._rec_lock:   # publishers in several threads; the button closes it
+                    if self._record is not None:
+                        self._record.write(line)
             if topic == "angles":
                 with self._lock:
                     self._angles.append((payload["t"], payload["object"], payload["sensor"],
@@ -251,8 +255,9 @@ class Dashboard:
         await ws.send_str(_dumps(self.status()))
         for _, text in list(self.errors):
             await ws.send_str(json.dumps({"type": "error", "text": text}))
-        if self._step is not None:
-            await ws.send_str(json.dumps(self._step))
+        for last in (self._step, self._calib_result):
+            if last is not None:
+                await ws.send_str(_dumps(last))
         try:
             async for msg in ws:
                 if msg.type == WSMsgType.ERROR:
@@ -318,8 +323,9 @@ class Dashboard:
     async def _record_toggle(self, request):
         body = await self._json(request) or {}
         if self._record is not None:
-            f, self._record = self._record, None
-            f.close()
+            with self._rec_lock:
+                f, self._record = self._record, None
+                f.close()
             self._push({"type": "info", "text": f"recording stopped: {f.name}"})
             return web.json_response({"ok": True, "recording": None, "file": f.name})
         if body.get("on") is False:
@@ -360,6 +366,24 @@ class Dashboard:
         asyncio.ensure_future(run())
         return web.json_response({"ok": True, "started": True})
 
+    async def _calib(self, request):
+        if self.source is None:
+            return self._fail("calibration fit: no source")
+        from .calib import board_fit
+        loop = asyncio.get_running_loop()
+        self._push({"type": "info", "text": "calibration fit (simulated board) running"})
+
+        async def run():
+            try:
+                res = await loop.run_in_executor(None, board_fit, self.source.stations)
+            except Exception as e:   # no calibrated station yet, a fit failure: shown
+                self.error(f"calibration fit: {e}" if not isinstance(e, DarkRoomError) else str(e))
+                return
+            self._calib_result = {"type": "calib", "stations": res}
+            self._push(self._calib_result)
+        asyncio.ensure_future(run())
+        return web.json_response({"ok": True, "started": True})
+
     def app(self):
         app = web.Application(client_max_size=4 * 1024 * 1024)
         app.router.add_get("/", self._index)
@@ -368,6 +392,7 @@ class Dashboard:
         app.router.add_post("/api/estimator", self._estimator)
         app.router.add_post("/api/record", self._record_toggle)
         app.router.add_post("/api/step", self._step_req)
+        app.router.add_post("/api/calibration", self._calib)
         app.router.add_static("/static/", STATIC)
         return app
 
@@ -415,9 +440,10 @@ class Dashboard:
             u()
         if self.motors is not None:
             self.motors.stop()
-        if self._record is not None:
-            self._record.close()
-            self._record = None
+        with self._rec_lock:
+            if self._record is not None:
+                self._record.close()
+                self._record = None
         if self._loop is not None:
             self._loop.call_soon_threadsafe(self._stopped.set)
             self._thread.join(timeout=10)

@@ -89,8 +89,16 @@ def test_simulated_source(browser, serve, tmp_path):
     browser.find_element(By.ID, "record").click()
     wait_js(browser, "window.dash.status.recording", 10, "recording on")
     path = browser.execute_script("return window.dash.status.recording")
+    n = browser.execute_script("return window.dash.poses")
+    wait_js(browser, f"window.dash.poses > {n + 3}", 10, "poses while recording")
     browser.find_element(By.ID, "record").click()
     wait_js(browser, "!window.dash.status.recording", 10, "recording off")
     lines = open(path).read().splitlines()
     assert lines and {json.loads(l)["topic"] for l in lines} >= {"pose", "angles"}
+    # calibration panel: the board fit recovers both stations' OOTX calibration
+    browser.find_element(By.ID, "calibfit").click()
+    errs = wait_js(browser, "window.dash.calib && window.dash.calib.stations.map(s => s.angle_error_urad)",
+                   60, "calibration fit")
+    assert len(errs) == 2 and max(errs) < 50      # urad; uncalibrated is ~60000
+    assert len(browser.find_elements(By.CSS_SELECTOR, "#calibresult .calibstation")) == 2
     browser.save_screenshot(str(tmp_path / "simulated_tpe.png"))

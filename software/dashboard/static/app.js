@@ -131,6 +131,14 @@ function onStep(msg) {
   dash.step = msg;
 }
 
+function onCalib(m) {
+  dash.calib = m;
+  $("calibresult").innerHTML = m.stations.map(s =>
+    `<div class="calibstation"><b>station ${s.station}</b>: residual ${fmt(s.rms_urad, 1)} urad, ` +
+    `angle error over +-60 x 45 deg <span class="angerr">${fmt(s.angle_error_urad, 1)}</span> urad ` +
+    `(uncalibrated ${fmt(s.uncalibrated_urad, 0)} urad)<pre>${esc(s.table)}</pre></div>`).join("");
+}
+
 function onStatus(s) {
   dash.status = s;
   $("source").textContent = s.source;
@@ -177,6 +185,7 @@ function connect() {
     else if (m.type === "angles") onAngles(m);
     else if (m.type === "pose") onPose(m);
     else if (m.type === "step") onStep(m);
+    else if (m.type === "calib") onCalib(m);
     else if (m.type === "error") showError(m.text);
     else if (m.type === "info") $("info").textContent = m.text;
   };
@@ -190,6 +199,7 @@ $("config").addEventListener("change", async ev => {
   ev.target.value = "";
 });
 $("estimator").addEventListener("change", ev => post("/api/estimator", {name: ev.target.value}));
+$("calibfit").addEventListener("click", () => post("/api/calibration", {}));
 $("record").addEventListener("click", () => post("/api/record", {}));
 $("step").addEventListener("click", () => post("/api/step", {
   motor: +$("stepmotor").value, target: +$("steptarget").value,
