@@ -384,8 +384,18 @@ class Dashboard:
         asyncio.ensure_future(run())
         return web.json_response({"ok": True, "started": True})
 
+    @web.middleware
+    async def _same_origin(self, request, handler):
+        """Refuse websockets and POSTs from other origins: any web page the operator has open
+        could otherwise reach 127.0.0.1 and, say, step a motor (browsers send Origin)."""
+        origin = request.headers.get("Origin")
+        if origin is not None and request.method != "GET" or (origin and request.path == "/ws"):
+            if origin != f"http://{request.host}":
+                return web.json_response({"ok": False, "error": f"origin {origin} refused"}, status=403)
+        return await handler(request)
+
     def app(self):
-        app = web.Application(client_max_size=4 * 1024 * 1024)
+        app = web.Application(client_max_size=4 * 1024 * 1024, middlewares=[self._same_origin])
         app.router.add_get("/", self._index)
         app.router.add_get("/ws", self._ws)
         app.router.add_post("/api/objects", self._objects)

@@ -46,3 +46,21 @@ def test_port_in_use_is_one_error():
             Dashboard(Bus(), port=d.port).start()
     finally:
         d.stop()
+
+
+def test_other_origins_are_refused():
+    import json
+    import urllib.error
+    import urllib.request
+    d = Dashboard(Bus(), port=0).start()
+    try:
+        req = urllib.request.Request(d.url + "api/record", data=b"{}", method="POST",
+                                     headers={"Origin": "http://evil.example", "Content-Type": "application/json"})
+        with pytest.raises(urllib.error.HTTPError) as e:
+            urllib.request.urlopen(req, timeout=5)
+        assert e.value.code == 403
+        req = urllib.request.Request(d.url + "api/record", data=json.dumps({"on": False}).encode(),
+                                     method="POST", headers={"Origin": d.url.rstrip("/")})
+        assert json.load(urllib.request.urlopen(req, timeout=5))["ok"]
+    finally:
+        d.stop()
