@@ -213,11 +213,13 @@ class Dashboard:
         """The status snapshot the page gets (also handy for tests and the demo)."""
         now = time.time()
         src = self.source
+        # the source's own locks are taken outside ours (its threads publish into ours)
+        ootx, counters = (src.ootx(), src.counters()) if src else ({}, {})
         with self._lock:
             msg = {"type": "status", "wall": now, "source": src.name if src else "bus",
                    "state": getattr(src, "state", ""), "source_error": getattr(src, "error", None),
-                   "ootx": src.ootx() if src else {}, "ootx_bus": dict(self._ootx_bus),
-                   "counters": src.counters() if src else {}, "stats": dict(self._stats),
+                   "ootx": ootx, "ootx_bus": dict(self._ootx_bus),
+                   "counters": counters, "stats": dict(self._stats),
                    "rates": self._rates_table(), "estimator": getattr(src, "estimator", None),
                    "estimators": list(CHOICES),
                    "objects": [{"id": o.id, "sensors": len(o),

@@ -275,8 +275,9 @@ class SimSource(Source):
                         d.update(good=d["good"] + 1, id=info.id, fw_version=info.fw_version,
                                  mode=info.mode, hw_version=info.hw_version,
                                  calibrated=_calibrated(info.cal), cal=_cal_dict(info.cal))
-                        self.bus.publish("ootx", {"station": k, "state": "locked", "id": info.id,
-                                                  "fw_version": info.fw_version, "mode": info.mode})
+                if info is not None:   # outside the lock: subscribers take their own
+                    self.bus.publish("ootx", {"station": k, "state": "locked", "id": info.id,
+                                              "fw_version": info.fw_version, "mode": info.mode})
 
     def ootx(self):
         with self._lock:
@@ -418,11 +419,22 @@ class LiveSource(SessionSource):
                 with self._lock:
                     self.session.feed_ootx(data)
 
+    SILENT_S = 5.0    # no datagram for this long after some arrived: the source went away
+
     def run(self):
         if self.ootx_url:
             threading.Thread(target=self._ootx_reader, daemon=True).start()
+        last = None
         while not self._stop.is_set():
-            for t_pub, samples in self.rx.poll_packets(0.1):
+            pk = self.rx.poll_packets(0.1)
+            now = time.monotonic()
+            if pk:
+                if last is not None and now - last > self.SILENT_S:
+                    self.error = None
+                last = now
+            elif last is not None and now - last > self.SILENT_S and not self.error:
+                self.error = f"{self.name}: no datagram for {now - last:.0f} s (source gone?)"
+            for t_pub, samples in pk:
                 with self._lock:
                     self.session.feed(t_pub, samples)
 

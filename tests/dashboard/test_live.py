@@ -46,6 +46,7 @@ def test_live_session_source(browser, serve, tmp_path):
     threading.Thread(target=_ootx_server, args=(tcp, stop), daemon=True).start()
     time.sleep(0.2)
     src = LiveSource(tmp_path / "box.json", ("127.0.0.1", udp), f"socket://127.0.0.1:{tcp}")
+    src.SILENT_S = 2.0
     try:
         dash = serve(src)
         browser.get(dash.url)
@@ -69,5 +70,8 @@ def test_live_session_source(browser, serve, tmp_path):
         assert np.linalg.norm(pos) < 0.01
         wait_js(browser, "window.dash.scene.stations.length === 2", 10, "located stations in the 3D view")
         browser.save_screenshot(str(tmp_path / "live.png"))
+        # the words stop (the board or the simulation went away): an error in the page
+        wait_js(browser, "[...document.querySelectorAll('#errors .error')]"
+                         ".some(e => e.textContent.includes('no datagram'))", 15, "source gone")
     finally:
         stop.set()
