@@ -9,27 +9,23 @@ from __future__ import annotations
 import asyncio
 import ipaddress
 import json
-import math
 import os
 import tempfile
 import threading
 import time
-from collections import defaultdict, deque
+from collections import deque
 from pathlib import Path
 
-import numpy as np
 from aiohttp import WSMsgType, web
 
 from software.darkroom.errors import DarkRoomError
-from software.darkroom.estimators import CHOICES
-from software.darkroom.live import TOPICS
+
+from .state import LiveState, dumps
 
 __all__ = ["Dashboard", "is_loopback"]
 
 STATIC = Path(__file__).parent / "static"
 VENDOR_FILES = ("vendor/uPlot.iife.min.js", "vendor/uPlot.min.css")
-SWEEPS_PER_S = 120.0 / 4      # each (station, axis) sweeps 30 times a second
-LIT_S = 0.1                   # a sensor hit within this long is drawn lit
 
 
 def is_loopback(host):
@@ -39,16 +35,6 @@ def is_loopback(host):
         return ipaddress.ip_address(host).is_loopback
     except ValueError:
         return False
-
-
-def _err_deg(Ra, Rb):
-    c = (np.trace(np.asarray(Ra).T @ np.asarray(Rb)) - 1) / 2
-    return float(np.degrees(np.arccos(np.clip(c, -1, 1))))
-
-
-def _quat_R(q):
-    from scipy.spatial.transform import Rotation
-    return Rotation.from_quat(q, scalar_first=True).as_matrix()
 
 
 class Dashboard:
@@ -75,176 +61,47 @@ class Dashboard:
         self.bus, self.source, self.motors = bus, source, motors
         self.host, self.port, self.status_s = host, int(port), status_s
         self.record_dir = Path(record_dir)
-        self._lock = threading.Lock()
-        self._angles = []                               # batch since the last push
-        self._lit = {}                                  # (obj, sensor, station) -> wall time
-        self._last_pose = {}                            # obj -> payload (+ error)
-        self._trail = defaultdict(lambda: deque(maxlen=60))
-        self._rates = {}                                # obj -> rates_hz
-        self._stats = {}
-        self._ootx_bus = {}
-        self._pose_times = deque(maxlen=200)
-        self._record = None
-        self._rec_lock = threading.Lock()
-        self._step = None
+        self.state = LiveState(bus, source, motors, push=self._push)
+        self._step = None            # the last step capture / calibration fit, for late pages
         self._calib_result = None
         self.errors = deque(maxlen=20)
         self._clients = set()
         self._loop = None
-        self._unsub = [bus.subscribe(t, self._on(t)) for t in TOPICS]
         self._ready = threading.Event()
         self._thread = None
         self.url = None
 
-    # ---- bus side (publisher threads)
-    def _on(self, topic):
-        def cb(payload):
-            now = time.time()
-            if self._record is not None:
-                line = _dumps({"wall": now, "topic": topic, "payload": payload}) + "\n"
-                with self._rec_lock:   # publishers in several threads; the button closes it
-                    if self._record is not None:
-                        self._record.write(line)
-            if topic == "angles":
-                with self._lock:
-                    self._angles.append((payload["t"], payload["object"], payload["sensor"],
-                                         payload["station"], payload["axis"], payload["angle"]))
-                    self._lit[(payload["object"], payload["sensor"], payload["station"])] = now
-            elif topic == "pose":
-                self._on_pose(payload, now)
-            elif topic == "rates":
-                with self._lock:
-                    self._rates[payload["object"]] = payload["rates_hz"]
-            elif topic == "stats":
-                with self._lock:
-                    self._stats[payload.get("source", "?")] = payload.get("counts", {})
-            elif topic == "ootx":
-                with self._lock:
-                    self._ootx_bus[payload["station"]] = payload
-        return cb
-
-    def _on_pose(self, p, now):
-        msg = {"type": "pose", "object": p["object"], "t": p["t"], "position": p["position"],
-               "quaternion": p["quaternion"], "method": p.get("method"), "n": p.get("n"),
-               "rms_rad": p.get("rms_rad"), "sigma_pos_m": p.get("sigma_pos_m"),
-               "t_wall": now, "error_mm": None, "error_deg": None}
-        truth = self.source.truth(p["object"], p["t"]) if self.source is not None else None
-        if truth is not None:
-            R, pt = truth
-            msg["error_mm"] = float(np.linalg.norm(np.asarray(p["position"]) - pt) * 1e3)
-            msg["error_deg"] = _err_deg(_quat_R(p["quaternion"]), R)
-        with self._lock:
-            self._last_pose[p["object"]] = msg
-            self._trail[p["object"]].append(p["position"])
-            self._pose_times.append(now)
-            msg["rate_hz"] = self._pose_rate(now)
-        self._push(msg)
-
-    def _pose_rate(self, now):
-        ts = [t for t in self._pose_times if t > now - 2.0]
-        return len(ts) / 2.0
-
     def _push(self, msg):
         loop = self._loop
         if loop is not None and self._clients:
-            text = _dumps(msg)
+            text = dumps(msg)
             loop.call_soon_threadsafe(self._send_all, text)
 
     def _send_all(self, text):
         for ws in list(self._clients):
             if not ws.closed:
-                asyncio.ensure_future(ws.send_str(text))
+                asyncio.ensure_future(_send(ws, text))
 
     def error(self, text):
         """Show ``text`` in the page's error bar (and keep it for a page that connects later)."""
         self.errors.append((time.time(), text))
         self._push({"type": "error", "text": text})
 
-    # ---- snapshots (event loop)
-    def _angles_msg(self):
-        with self._lock:
-            batch, self._angles = self._angles, []
-        if not batch:
-            return None
-        series = defaultdict(lambda: defaultdict(list))
-        for t, obj, s, k, a, ang in batch[-4000:]:
-            series[f"{obj}:{'AB'[k]}{a}"][s].append([t, ang])
-        return {"type": "angles", "series": series}
-
-    def _scene(self, now):
-        src = self.source
-        st = []
-        for s in (src.stations or []) if src else []:
-            st.append({"name": "AB"[s.index], "t": s.t.tolist(), "R": s.R.tolist()})
-        objs = []
-        for o in (src.objects if src else []):
-            pose = self._last_pose.get(o.id)
-            if pose is None:
-                continue
-            R, t = _quat_R(pose["quaternion"]), np.asarray(pose["position"])
-            pw = o.points @ R.T + t
-            lit = {k: [i for i in range(len(o)) if now - self._lit.get((o.id, i, k), -1e9) < LIT_S]
-                   for k in (0, 1)}
-            objs.append({"id": o.id, "sensors": pw.tolist(), "lit": lit,
-                         "trail": list(self._trail[o.id]), "position": t.tolist()})
-        return {"stations": st, "objects": objs}
-
-    def _rates_table(self):
-        out = {}
-        for obj, rates in self._rates.items():
-            per = defaultdict(float)
-            for key, hz in rates.items():
-                per[int(key.split("/")[0])] += hz
-            n = max(per) + 1 if per else 0
-            for o in (self.source.objects if self.source else []):
-                if o.id == obj:
-                    n = len(o)
-            rows = []
-            for s in range(n):
-                hz = per.get(s, 0.0)
-                seen = sum(1 for key in rates if int(key.split("/")[0]) == s)
-                # a sensor seen by a station/axis should be hit on each of its 30 sweeps/s
-                lost = max(0.0, seen * SWEEPS_PER_S - hz)
-                rows.append({"sensor": s, "hz": round(hz, 1), "lost_per_s": round(lost, 1)})
-            out[obj] = rows
-        return out
-
     def status(self):
         """The status snapshot the page gets (also handy for tests and the demo)."""
-        now = time.time()
-        src = self.source
-        # the source's own locks are taken outside ours (its threads publish into ours)
-        ootx, counters = (src.ootx(), src.counters()) if src else ({}, {})
-        with self._lock:
-            msg = {"type": "status", "wall": now, "source": src.name if src else "bus",
-                   "state": getattr(src, "state", ""), "source_error": getattr(src, "error", None),
-                   "ootx": ootx, "ootx_bus": dict(self._ootx_bus),
-                   "counters": counters, "stats": dict(self._stats),
-                   "rates": self._rates_table(), "estimator": getattr(src, "estimator", None),
-                   "estimators": list(CHOICES),
-                   "objects": [{"id": o.id, "sensors": len(o),
-                                "pose": self._last_pose.get(o.id)} for o in (src.objects if src else [])],
-                   "scene": self._scene(now), "pose_rate_hz": self._pose_rate(now),
-                   "recording": self._record.name if self._record else None,
-                   "bus_errors": self.bus.errors}
-        if self.motors is not None:
-            m = self.motors
-            hist = list(m.history)[-300:]
-            msg["motors"] = {"rows": m.rows, "error": m.error, "busy": m.busy,
-                             "history": [[t, {str(k): v for k, v in d.items()}] for t, d in hist]}
-        return msg
+        return self.state.status()
 
     async def _ticker(self):
         while True:
             await asyncio.sleep(self.status_s)
             if not self._clients:
                 continue
-            for msg in (self._angles_msg(), self.status()):
+            for msg in (self.state.angles_msg(), self.status()):
                 if msg is not None:
-                    text = _dumps(msg)
+                    text = dumps(msg)
                     for ws in list(self._clients):
                         if not ws.closed:
-                            await ws.send_str(text)
+                            await _send(ws, text)
 
     # ---- HTTP
     async def _index(self, request):
@@ -254,12 +111,12 @@ class Dashboard:
         ws = web.WebSocketResponse(heartbeat=20)
         await ws.prepare(request)
         self._clients.add(ws)
-        await ws.send_str(_dumps(self.status()))
+        await ws.send_str(dumps(self.status()))
         for _, text in list(self.errors):
             await ws.send_str(json.dumps({"type": "error", "text": text}))
         for last in (self._step, self._calib_result):
             if last is not None:
-                await ws.send_str(_dumps(last))
+                await ws.send_str(dumps(last))
         try:
             async for msg in ws:
                 if msg.type == WSMsgType.ERROR:
@@ -324,18 +181,16 @@ class Dashboard:
 
     async def _record_toggle(self, request):
         body = await self._json(request) or {}
-        if self._record is not None:
-            with self._rec_lock:
-                f, self._record = self._record, None
-                f.close()
-            self._push({"type": "info", "text": f"recording stopped: {f.name}"})
-            return web.json_response({"ok": True, "recording": None, "file": f.name})
+        name = self.state.stop_recording()
+        if name is not None:
+            self._push({"type": "info", "text": f"recording stopped: {name}"})
+            return web.json_response({"ok": True, "recording": None, "file": name})
         if body.get("on") is False:
             return web.json_response({"ok": True, "recording": None})
         try:
             self.record_dir.mkdir(parents=True, exist_ok=True)
             path = self.record_dir / time.strftime("dashboard-%Y%m%d-%H%M%S.jsonl")
-            self._record = open(path, "w", buffering=1)
+            self.state.start_recording(path)
         except OSError as e:
             return self._fail(f"recording: {self.record_dir}: {e.strerror}")
         self._push({"type": "info", "text": f"recording to {path}"})
@@ -416,6 +271,7 @@ class Dashboard:
         self._ready.wait(15)
         if self._start_error:
             raise DarkRoomError(self._start_error)
+        self.state.attach()
         if self.motors is not None:
             self.motors.start()
         return self
@@ -448,45 +304,17 @@ class Dashboard:
         loop.close()
 
     def stop(self):
-        for u in self._unsub:
-            u()
+        self.state.detach()
         if self.motors is not None:
             self.motors.stop()
-        with self._rec_lock:
-            if self._record is not None:
-                self._record.close()
-                self._record = None
         if self._loop is not None:
             self._loop.call_soon_threadsafe(self._stopped.set)
             self._thread.join(timeout=10)
 
 
-def _clean(o):
-    """NaN/inf -> None: JavaScript's JSON.parse refuses them (e.g. an infinite sigma)."""
-    if isinstance(o, float):
-        return o if math.isfinite(o) else None
-    if isinstance(o, dict):
-        return {k: _clean(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    return o
-
-
-def _dumps(msg):
+async def _send(ws, text):
+    """A page that closes while a message is on its way is no error."""
     try:
-        return json.dumps(msg, allow_nan=False, default=_jsonable)
-    except ValueError:
-        return json.dumps(_clean(json.loads(json.dumps(msg, default=_jsonable))), allow_nan=False)
-
-
-def _jsonable(o):
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        v = float(o)
-        return v if math.isfinite(v) else None
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (set, tuple, deque)):
-        return list(o)
-    return str(o)
+        await ws.send_str(text)
+    except (ConnectionError, RuntimeError):
+        pass
