@@ -9,7 +9,10 @@ STAMP=$VENV/.setup-stamp
 
 APT_PKGS=(verilator gcc-riscv64-unknown-elf binutils-riscv64-unknown-elf libevent-dev
           libjson-c-dev zlib1g-dev build-essential iverilog tshark iproute2 python3-venv
-          chromium chromium-driver npm)
+          chromium chromium-driver)
+# npm only when no npm is on PATH: machines with NodeSource's nodejs (which ships npm) cannot
+# install Debian's npm beside it (apt: "held broken packages").
+command -v npm >/dev/null || APT_PKGS+=(npm)
 
 need_apt=()
 for p in "${APT_PKGS[@]}"; do

@@ -56,6 +56,11 @@ class _Console(threading.Thread):
         self.motor_line = ""
         self.stop = threading.Event()
         self.con = None
+        self.lock = threading.Lock()     # one command at a time (the dashboard shares it)
+
+    def cmd(self, line, timeout):
+        with self.lock:
+            return self.con.command(line, timeout=timeout)
 
     def run(self):
         from soc.console import Console, ConsoleError
@@ -66,18 +71,18 @@ class _Console(threading.Thread):
             if self.interactive:
                 return self.con.port.close()
             for cmd in ("motor 0 gains 192 0 0", "motor 0 on", STEP[0]):
-                self.answers[cmd] = self.con.command(cmd, timeout=600)
+                self.answers[cmd] = self.cmd(cmd, timeout=600)
             while not self.stop.wait(2.0):
-                out = self.con.command("motors", timeout=120)
+                out = self.cmd("motors", timeout=120)
                 rows = [l for l in out.splitlines() if l.split()[:1] == ["0"]]
                 self.motor_line = rows[0] if rows else self.motor_line
-        except ConsoleError as e:
+        except (ConsoleError, serial.SerialException, OSError) as e:   # the model went away
             self.error = str(e)
 
     def final(self):
         """Gateware counters at the end (the thread's loop must have stopped)."""
         for cmd in ("lh ootx", "lh rejects", "motors"):
-            self.answers[cmd] = self.con.command(cmd, timeout=120)
+            self.answers[cmd] = self.cmd(cmd, timeout=120)
 
 
 def _ootx_reader(port, session, lock, stop):
@@ -108,9 +113,10 @@ def _rot_err_deg(Ra, Rb):
 
 def run_system(out, scene_path, duration=None, sensors=None, boards=2, results=None,
                port=2345, esp_port=5005, ootx_port=2346, interactive=False, prebuilt=False,
-               log=print):
+               dashboard=None, log=print):
     """Build (unless ``prebuilt``), run and score one whole-system simulation; returns the
-    summary dict (also written to ``results``/summary.json with the plots)."""
+    summary dict (also written to ``results``/summary.json with the plots). ``dashboard``: a
+    TCP port on 127.0.0.1 for the browser dashboard (software/dashboard) of this run."""
     from targets import sim
     scene = load_scene(scene_path, sensors=sensors)
     duration = duration or scene.duration_s
@@ -125,8 +131,13 @@ def run_system(out, scene_path, duration=None, sensors=None, boards=2, results=N
         if feat.get("sensors") != n_in or feat.get("boards_per_bus") != boards:
             raise SystemError_(f"--prebuilt: {out} was built for {feat.get('sensors')} sensors x "
                                f"{feat.get('boards_per_bus')} boards, the run needs {n_in} x {boards}")
-    for p, kind in ((port, "tcp"), (esp_port, "udp"), (ootx_port, "tcp")):
+    ports = [(port, "tcp"), (esp_port, "udp"), (ootx_port, "tcp")]
+    for p, kind in ports + ([(dashboard, "tcp")] if dashboard else []):
         check_port(p, kind)
+    if dashboard:        # its prerequisites (the vendored JS) before anything starts
+        from software.dashboard import Dashboard
+        from software.darkroom.live import Bus
+        Dashboard(Bus(), port=dashboard)
     os.makedirs(results, exist_ok=True)
     if not prebuilt:
         sim.build(out, spi_buses=1, boards_per_bus=boards, sensors=n_in,
@@ -151,6 +162,7 @@ def run_system(out, scene_path, duration=None, sensors=None, boards=2, results=N
     rec = {"poses": [], "samples": np.zeros(n_in, int), "first_track": None}
     t_wall0, t_sim, last_line, last_sim, last_wall = time.time(), 0.0, 0.0, 0.0, time.time()
     events_seen = 0
+    dash = None
     log(f"[demo] t= 0.000 s  {session.state}")
     try:
         con.booted.wait(timeout=300)
@@ -159,6 +171,9 @@ def run_system(out, scene_path, duration=None, sensors=None, boards=2, results=N
                                f"(model log: {results}/vsim.log)")
         if interactive:
             log(f"[demo] console free: litex_term socket://127.0.0.1:{port}  (Ctrl-C ends)")
+        if dashboard:
+            dash = _dashboard(dashboard, session, scene, None if interactive else con)
+            log(f"[demo] dashboard: {dash.url}")
         t_data = time.time()
         # the light ends at `duration`: its last burst leaves within one sweep before that
         while interactive or t_sim < duration - 0.02:
@@ -199,6 +214,8 @@ def run_system(out, scene_path, duration=None, sensors=None, boards=2, results=N
         log("[demo] stopped by Ctrl-C")
     finally:
         stop.set()
+        if dash is not None:
+            dash.stop()
         proc.terminate()
         try:
             proc.wait(timeout=10)
@@ -210,6 +227,17 @@ def run_system(out, scene_path, duration=None, sensors=None, boards=2, results=N
     from sim.report import summarise
     return summarise(scene, session, rec, rx, con.answers, truth, results, wall, duration,
                      STEP[0], STEP[1], log)
+
+
+def _dashboard(port, session, scene, con):
+    """The browser dashboard on this run's session bus; the motor panel uses the demo's own
+    console connection (the firmware console takes one client) under its lock."""
+    from software.dashboard import Dashboard, MotorConsole, SessionSource
+
+    def truth(oid, t):
+        return scene.pose(t)        # (R, position): the scene scores the page's poses too
+    motors = MotorConsole(con.con, lock=con.lock) if con is not None else None
+    return Dashboard(session.bus, SessionSource(session, truth=truth), motors, port=port).start()
 
 
 def _live_line(t_sim, speed, session, rec, motor):

@@ -182,7 +182,8 @@ def cmd_demo(args):
         summ = run_system(out, args.scene, duration=args.duration, sensors=args.sensors,
                           boards=args.boards, results=args.results, port=args.port,
                           esp_port=args.esp_port, ootx_port=args.ootx_port,
-                          interactive=args.interactive, prebuilt=args.prebuilt)
+                          interactive=args.interactive, prebuilt=args.prebuilt,
+                          dashboard=args.dashboard)
     except (SystemError_, DarkRoomError, ValueError, RuntimeError) as e:
         sys.exit(f"error: {e}")
     if summ["poses"] == 0:
@@ -296,6 +297,9 @@ def main(argv=None):
                    help="UDP port on 127.0.0.1 the virtual ESP8266 sends to (default 5005)")
     d.add_argument("--ootx-port", type=_port, default=2346,
                    help="TCP port on 127.0.0.1 of the OOTX UART bridge (default 2346)")
+    d.add_argument("--dashboard", type=_port, default=None, metavar="PORT",
+                   help="serve the browser dashboard of this run on http://127.0.0.1:PORT "
+                        "(docs/dashboard.md; default: none)")
     d.add_argument("--interactive", action="store_true",
                    help="leave the console to litex_term; track until Ctrl-C (light loops)")
     d.add_argument("--prebuilt", action="store_true", help="reuse the existing build as it is")
