@@ -21,10 +21,11 @@ static void counters(void)
 	       (unsigned)pl_eth_stats.rx, (unsigned)pl_eth_stats.tx, (unsigned)c->rx_pl,
 	       (unsigned)pl_eth_stats.rx_foreign, (unsigned)pl_eth_stats.rx_not_for_us,
 	       (unsigned)pl_eth_stats.rx_ignored, (unsigned)pl_eth_stats.rx_dropped_hw);
-	printf("oversized=%u truncated=%u preq_short=%u preq_undersized=%u pdo_version=%u "
-	       "bad_mtyp=%u bad_service=%u nmt_rejected=%u\n", (unsigned)c->oversized,
-	       (unsigned)c->truncated, (unsigned)c->preq_short, (unsigned)c->preq_undersized,
-	       (unsigned)c->pdo_version, (unsigned)c->bad_mtyp, (unsigned)c->bad_service,
+	/* preq_undersized / pdo_version are in `pl pdo`: every character here is console time
+	 * (the plnet model's cycle-accurate UART: ~75 characters/s) */
+	printf("oversized=%u truncated=%u preq_short=%u bad_mtyp=%u bad_service=%u "
+	       "nmt_rejected=%u\n", (unsigned)c->oversized, (unsigned)c->truncated,
+	       (unsigned)c->preq_short, (unsigned)c->bad_mtyp, (unsigned)c->bad_service,
 	       (unsigned)c->nmt_rejected);
 	printf("sdo_aborts=%u sdo_seq_errors=%u sdo_resent=%u sdo_duplicates=%u sdo_acks=%u "
 	       "soc_lost=%u async_overrun=%u injected_drops=%u\n", (unsigned)c->sdo_aborts,

@@ -190,5 +190,7 @@ void pdo_show(void)
 	       rx.bytes, od.preq_limit, od.rpdo_comm.version);
 	printf("tpdo: entries=%u objects=%d bytes=%d limit=%u version=%u\n", od.tpdo.count, tx.n,
 	       tx.bytes, od.pres_limit, od.tpdo_comm.version);
+	printf("preq_undersized=%u pdo_version=%u\n", (unsigned)pl.cnt.preq_undersized,
+	       (unsigned)pl.cnt.pdo_version);
 	printf("last refusal: %s\n", why[0] ? why : "none");
 }

@@ -121,13 +121,13 @@ def test_mapping_written_like_openpowerlink(plnet):
 def test_mapped_motors_get_the_setpoints(plnet):
     mn, cn1, cn2 = plnet.nodes
     before = setpoints(cn1)
-    c0 = kv(cn1.cmd("pl status"))
+    c0 = {**kv(cn1.cmd("pl status")), **kv(cn1.cmd("pl pdo"))}
     assert mn.cmd("pl set 1 0 3000") == ""                # motor m: 3000 + m - 1
     wait_for("CN 1 motor 2 at 3001", lambda: setpoints(cn1)[2] == 3001, 60)
     sp = setpoints(cn1)
     want = {**before, 12: 3000, 2: 3001, 5: 3004, 7: 3006}
     assert sp == want, (sp, want)
-    c1 = kv(cn1.cmd("pl status"))
+    c1 = {**kv(cn1.cmd("pl status")), **kv(cn1.cmd("pl pdo"))}
     assert c1["preq_undersized"] == c0["preq_undersized"] and c1["truncated"] == c0["truncated"]
     # the PRes is the TPDO mapping: CN motors 12, 5, 2 in the MN's motor 1..3 slots
     pres = wait_for("PRes with the mapped feedback", lambda: (lambda o: (
@@ -140,12 +140,12 @@ def test_preq_shorter_than_the_mapping_is_counted(plnet):
     """20 bytes (`pl preq 1 4`) against a 36-byte mapping: an error (preq_undersized), the
     entries inside it (motors 12 and 2) applied, motors 5 and 7 keep their values."""
     mn, cn1, cn2 = plnet.nodes
-    c0 = kv(cn1.cmd("pl status"))
+    c0 = {**kv(cn1.cmd("pl status")), **kv(cn1.cmd("pl pdo"))}
     assert mn.cmd("pl preq 1 4") == "" and mn.cmd("pl set 1 0 4000") == ""
     wait_for("CN 1 motor 2 at 4001", lambda: setpoints(cn1)[2] == 4001, 60)
     sp = setpoints(cn1)
     assert (sp[12], sp[2], sp[5], sp[7]) == (4000, 4001, 3004, 3006), sp
-    c1 = kv(cn1.cmd("pl status"))
+    c1 = {**kv(cn1.cmd("pl status")), **kv(cn1.cmd("pl pdo"))}
     assert int(c1["preq_undersized"]) > int(c0["preq_undersized"])
     assert int(c1["preq_short"]) > int(c0["preq_short"])
     assert mn.cmd("pl preq 1 7 36") == ""
