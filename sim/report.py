@@ -74,8 +74,9 @@ def summarise(scene, session, rec, rx, answers, truth, results, wall, duration, 
     for name, o in ootx.items():
         log(f"  OOTX {name}: scene id 0x{o['scene_id']:08X}, decoded "
             + (f"0x{o['decoded_id']:08X}" if o["decoded_id"] is not None else "none")
-            + f"; gateware {o['gateware_good']} good / {o['gateware_bad']} bad frames"
-            f" (scene sent {o['scene_corrupt_frames']} corrupted first)")
+            + ("; gateware counters not read (console left to the user)" if o["gateware_good"] is None
+               else f"; gateware {o['gateware_good']} good / {o['gateware_bad']} bad frames")
+            + f" (scene sent {o['scene_corrupt_frames']} corrupted first)")
     if len(P):
         log(f"  poses {len(P)} ({summ['moving_poses']} while moving), error RMSE "
             f"{summ['pose_rmse_mm']:.2f} mm, max {summ['pose_max_mm']:.2f} mm, rotation RMSE "

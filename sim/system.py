@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -38,6 +39,8 @@ class SystemError_(RuntimeError):
 def check_port(port, kind):
     """Refuse a port that something on 127.0.0.1 already uses (the sim would fail later)."""
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM if kind == "udp" else socket.SOCK_STREAM)
+    if kind == "tcp":     # as the sim's listeners do: a closed port still in TIME_WAIT is free
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     try:
         s.bind(("127.0.0.1", port))
     except OSError as e:
@@ -211,6 +214,8 @@ def run_system(out, scene_path, duration=None, sensors=None, boards=2, results=N
         if not interactive:
             con.final()
     except KeyboardInterrupt:
+        # a second Ctrl-C (or the one a wrapper forwards) must not cut the summary short
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         log("[demo] stopped by Ctrl-C")
     finally:
         stop.set()
