@@ -32,9 +32,15 @@ MN_SRC = 240
 
 
 class _Console(Console):
-    """The console with the `cmd` name the shared helpers (conftest.cn_line) use."""
+    """The console with the `cmd` name the shared helpers (conftest.cn_line) use. The model's
+    UARTs are cycle-accurate at ~25 k clocks per wall second: ~75 characters/s, so a status
+    page (`pl node`, ~600 characters with the configuration layer's counters) needs longer
+    than Console's 10 s default (CI: 'pl node 4' cut off after 10 s mid-answer)."""
 
-    def cmd(self, line, timeout=30.0):
+    def command(self, line, timeout=60.0):
+        return super().command(line, timeout)
+
+    def cmd(self, line, timeout=60.0):
         return self.command(line, timeout)
 
 
