@@ -35,7 +35,7 @@ def _counts(text, station):
     return (int(m.group(1)), int(m.group(2))) if m else (None, None)
 
 
-def summarise(scene, session, rec, rx, answers, truth, results, wall, duration, step_cmd, target, log):
+def summarise(scene, session, rec, rx, answers, results, wall, duration, step_cmd, target, log):
     P = np.array(rec["poses"]) if rec["poses"] else np.zeros((0, 12))
     err = np.linalg.norm(P[:, 5:8], axis=1) if len(P) else np.zeros(0)
     lat = (P[:, 1] - P[:, 0]) * 1e3 if len(P) else np.zeros(0)

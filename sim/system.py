@@ -7,12 +7,10 @@ those two streams only, and the console drives a motor step. The scene scores th
 """
 from __future__ import annotations
 
-import json
 import os
 import signal
 import socket
 import subprocess
-import sys
 import threading
 import time
 
@@ -22,12 +20,12 @@ import serial
 from sim.scene import load_scene
 from soc.base import SYS_CLK_HZ
 from software.darkroom.inputs import SensorMap, UdpReceiver, WordDecoder
+from software.darkroom.quality import rot_angle_deg
 from software.darkroom.session import LiveSession
 
 __all__ = ["run_system", "SystemError_", "check_port"]
 
 SCHEDULE = "scene.lhps"
-SUMMARY = "summary.json"
 LIVE_EVERY_S = 5.0                       # wall seconds between two live lines
 STEP = ("step 0 9000 300 10", 9000)       # console command, target
 
@@ -109,11 +107,6 @@ def _ootx_reader(port, session, lock, stop):
                 session.feed_ootx(data)
 
 
-def _rot_err_deg(Ra, Rb):
-    c = (np.trace(Ra.T @ Rb) - 1) / 2
-    return float(np.degrees(np.arccos(np.clip(c, -1, 1))))
-
-
 def run_system(out, scene_path, duration=None, sensors=None, boards=2, results=None,
                port=2345, esp_port=5005, ootx_port=2346, interactive=False, prebuilt=False,
                dashboard=None, log=print):
@@ -148,7 +141,7 @@ def run_system(out, scene_path, duration=None, sensors=None, boards=2, results=N
     from sim.lighthouse.vlh import generate
     log(f"[demo] light of {scene.path}: {duration:.2f} s, {len(scene.obj)} sensors on "
         f"'{scene.obj.id}', stations {', '.join('AB'[s.mode] for s in scene.vlh.stations)}")
-    sched, truth = generate(scene.vlh, duration, clk_hz=SYS_CLK_HZ)
+    sched, _ = generate(scene.vlh, duration, clk_hz=SYS_CLK_HZ)
     sched.save(os.path.join(sim.gateware_dir(out), SCHEDULE))
 
     session = LiveSession(scene.obj)
@@ -200,7 +193,7 @@ def run_system(out, scene_path, duration=None, sensors=None, boards=2, results=N
                 for p in poses:
                     R, pt = scene.pose(p.t)
                     rec["poses"].append((p.t, p.t_pub, *p.pose.t, *(p.pose.t - pt) * 1e3,
-                                         _rot_err_deg(p.pose.R, R), *pt))
+                                         rot_angle_deg(p.pose.R, R), *pt))
             for t_ev, text in session.events[events_seen:]:
                 log(f"[demo] t={t_ev:6.3f} s  {text}")
             events_seen = len(session.events)
@@ -230,7 +223,7 @@ def run_system(out, scene_path, duration=None, sensors=None, boards=2, results=N
         logf.close()
     wall = time.time() - t_wall0
     from sim.report import summarise
-    return summarise(scene, session, rec, rx, con.answers, truth, results, wall, duration,
+    return summarise(scene, session, rec, rx, con.answers, results, wall, duration,
                      STEP[0], STEP[1], log)
 
 

@@ -111,6 +111,7 @@ class PacketParser:
     def __init__(self):
         self.stats = Counter()
         self.snapshot = False        # flags of the last accepted datagram
+        self.sent = None             # its send time (s): first timestamp, or the receive time
         self._latest = {}            # sensor -> last word (snapshot datagrams)
         self._seq = None
         self._t_hi = 0
@@ -121,6 +122,7 @@ class PacketParser:
         self.snapshot = False
         if n == PLAIN_LEN:
             self.stats["packets_plain"] += 1
+            self.sent = recv_time
             w = np.frombuffer(data, dtype="<u4")
             return np.full(8, recv_time), w
         if n < HEADER.size:
@@ -147,6 +149,7 @@ class PacketParser:
         self.stats["packets_timestamped"] += 1
         body = np.frombuffer(data, dtype="<u4", offset=HEADER.size).reshape(-1, 2)
         t, w = self._unwrap(body[:, 0]) * 1e-6, body[:, 1]
+        self.sent = float(t[0]) if len(t) else recv_time
         if flags & SNAPSHOT:
             self.snapshot = True
             return self._fresh(t, w)
@@ -198,18 +201,11 @@ class UdpReceiver:
                 now = time.monotonic()
                 r = self.parser.parse(data, now)
                 if r is not None:
-                    sent = self._sent_time(data, now)
-                    out.append((sent, self.decoder.decode(*r)))
+                    out.append((self.parser.sent, self.decoder.decode(*r)))
                 self.sock.settimeout(0.0)
         except (socket.timeout, BlockingIOError):
             pass
         return out
-
-    @staticmethod
-    def _sent_time(data, now):
-        if len(data) == PLAIN_LEN:
-            return now
-        return float(np.frombuffer(data, "<u4", count=1, offset=HEADER.size)[0]) * 1e-6
 
     def close(self):
         self.sock.close()

@@ -30,7 +30,7 @@ from scipy.spatial.transform import Rotation
 from .calibration import DEFAULT_MODEL, get_model
 from .estimators import Obs, Pose, estimate
 from .live import Bus
-from .quality import GateConfig, GatedCounts, PoseGate, _rot_angle, pose_covariance
+from .quality import GateConfig, GatedCounts, PoseGate, pose_covariance, rot_angle
 from .tracker import CYCLE_S, TrackedPose
 
 
@@ -274,7 +274,7 @@ class MotionTracker(GatedCounts):
         if pc is not None:
             pc.cov = pose_covariance(pts, cyc, self.stations, self.model, pc.R, pc.t, pc.rms, self.gate.sigma_floor)
         if pc is None or not (np.linalg.norm(pc.t - pose.t) <= 4 * pc.sigma_pos + self.xcheck_pos
-                              and _rot_angle(pc.R, pose.R) <= 4 * pc.sigma_rot + self.xcheck_rot):
+                              and rot_angle(pc.R, pose.R) <= 4 * pc.sigma_rot + self.xcheck_rot):
             b.x = None if pc is None else state_from_pose(pc.R, pc.t)
             b.t_ref = t_ref
             self.resets["motion_diverged"] += 1

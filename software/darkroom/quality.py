@@ -109,8 +109,13 @@ def sigmas(cov):
             float(np.sqrt(max(np.linalg.eigvalsh(cov[:3, :3]).max(), 0.0))))
 
 
-def _rot_angle(Ra, Rb):
+def rot_angle(Ra, Rb):
+    """Angle (rad) of the rotation between two rotation matrices."""
     return float((Rotation.from_matrix(Ra).inv() * Rotation.from_matrix(Rb)).magnitude())
+
+
+def rot_angle_deg(Ra, Rb):
+    return float(np.degrees(rot_angle(Ra, Rb)))
 
 
 @dataclass
@@ -177,7 +182,7 @@ class PoseGate:
         c = self.cfg
         dt = abs(tb - ta)
         dp = np.linalg.norm(b.t - a.t)
-        dr = _rot_angle(a.R, b.R)
+        dr = rot_angle(a.R, b.R)
         return (dp <= c.max_speed * dt + c.margin_pos + 3 * (a.sigma_pos + b.sigma_pos)
                 and dr <= c.max_rate * dt + c.margin_rot + 3 * (a.sigma_rot + b.sigma_rot))
 

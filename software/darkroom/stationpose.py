@@ -30,6 +30,7 @@ from scipy.spatial.transform import Rotation
 from .bundle import bundle, initial_frames, make_frames
 from .estimators import _CV_FROM_STATION, AMBIGUITY_FLOOR, Obs, is_coplanar, refine, station_pixels
 from .lighthouse import Station
+from .quality import rot_angle_deg
 
 
 def _median_obs(obs):
@@ -80,7 +81,7 @@ def from_static_object(points, obs, stations, model, object_pose=None, reasons=N
             reasons[s.index] = "too_few_sensors"
             continue
         p = cands[0]   # object in station frame
-        if len(cands) > 1 and cands[1].rms < max(2 * p.rms, AMBIGUITY_FLOOR) and _rot_deg(p.R, cands[1].R) > 2:
+        if len(cands) > 1 and cands[1].rms < max(2 * p.rms, AMBIGUITY_FLOOR) and rot_angle_deg(p.R, cands[1].R) > 2:
             reasons[s.index] = "ambiguous"
             continue
         R = R_wo @ p.R.T
@@ -131,21 +132,17 @@ def save_stations(path, stations, extra=None):
     return path
 
 
-def _rot_deg(Ra, Rb):
-    return float(np.degrees((Rotation.from_matrix(Ra).inv() * Rotation.from_matrix(Rb)).magnitude()))
-
-
 def compare_stations(est, ref):
     """Differences of estimated vs reference stations (lists of Station): per index
     {"pos_mm", "rot_deg"} and, when both have stations 0 and 1, "relative": B in A's frame
     {"pos_mm", "rot_deg", "baseline_mm"} (independent of the world frame)."""
     e, r = {s.index: s for s in est}, {s.index: s for s in ref}
-    out = {k: {"pos_mm": float(np.linalg.norm(e[k].t - r[k].t) * 1e3), "rot_deg": _rot_deg(e[k].R, r[k].R)}
+    out = {k: {"pos_mm": float(np.linalg.norm(e[k].t - r[k].t) * 1e3), "rot_deg": rot_angle_deg(e[k].R, r[k].R)}
            for k in sorted(set(e) & set(r))}
     if {0, 1} <= set(e) & set(r):
         def rel(m):
             return m[0].R.T @ m[1].R, m[0].R.T @ (m[1].t - m[0].t)
         (Re, te), (Rr, tr) = rel(e), rel(r)
-        out["relative"] = {"pos_mm": float(np.linalg.norm(te - tr) * 1e3), "rot_deg": _rot_deg(Re, Rr),
+        out["relative"] = {"pos_mm": float(np.linalg.norm(te - tr) * 1e3), "rot_deg": rot_angle_deg(Re, Rr),
                            "baseline_mm": float((np.linalg.norm(te) - np.linalg.norm(tr)) * 1e3)}
     return out

@@ -13,6 +13,7 @@ import numpy as np
 
 from software.darkroom.estimators import CHOICES
 from software.darkroom.live import TOPICS
+from software.darkroom.quality import rot_angle_deg
 
 __all__ = ["LiveState", "dumps"]
 
@@ -102,7 +103,7 @@ class LiveState:
         if truth is not None:
             R, pt = truth
             msg["error_mm"] = float(np.linalg.norm(np.asarray(p["position"]) - pt) * 1e3)
-            msg["error_deg"] = _err_deg(_quat_R(p["quaternion"]), R)
+            msg["error_deg"] = rot_angle_deg(_quat_R(p["quaternion"]), R)
         with self._lock:
             self._last_pose[p["object"]] = msg
             self._trail[p["object"]].append(p["position"])
@@ -187,11 +188,6 @@ class LiveState:
             msg["motors"] = {"rows": m.rows, "error": m.error, "busy": m.busy,
                              "history": [[t, {str(k): v for k, v in d.items()}] for t, d in hist]}
         return msg
-
-
-def _err_deg(Ra, Rb):
-    c = (np.trace(np.asarray(Ra).T @ np.asarray(Rb)) - 1) / 2
-    return float(np.degrees(np.arccos(np.clip(c, -1, 1))))
 
 
 def _quat_R(q):
