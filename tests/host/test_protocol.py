@@ -11,8 +11,10 @@ from soc.base import REPO
 
 def test_docs_hold_the_generated_tables():
     text = open(f"{REPO}/docs/host.md").read()
-    m = re.search(r"do not edit -->\n(.*)<!-- end of protocol tables -->", text, re.S)
-    assert m and m.group(1) == p.md_tables()
+    blocks = re.findall(r"^<!-- protocol tables: .*do not edit -->\n(.*?)^<!-- end of protocol "
+                        r"tables -->$", text, re.S | re.M)
+    assert blocks == [p.md_tables()]
+    assert text.count("| offset | field |") == 5          # no stray copy outside the block
 
 
 def test_c_header_compiles_and_matches(tmp_path):
