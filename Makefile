@@ -13,7 +13,7 @@ sim: setup
 	$(PY) -m soc demo
 
 test: setup
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q --durations=40 tests
 
 # Benchmarks print `BENCH <name> <value> <unit>` lines; a failing script does not stop the
 # others (the failures are listed at the end). `make test` runs each with --smoke

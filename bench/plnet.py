@@ -239,6 +239,26 @@ def run_case(mn, pcap, cns, mtu, tries, cycles):
               unanswered / (unanswered + len(lat)), "ratio")
 
 
+def model_state(p, pcap, log_path):
+    """Why a case failed, as far as the model shows it: is the process alive, is simulated
+    time still moving (the capture's last frame, 5 s apart), the end of its log."""
+    def last_clock():
+        try:
+            fr = read_pcap(pcap)
+            return fr[-1].start if fr else 0
+        except Exception as e:     # noqa: BLE001 - a diagnostic only
+            return f"unreadable ({e})"
+    c0 = last_clock()
+    time.sleep(5)
+    c1 = last_clock()
+    try:
+        tail = open(log_path, errors="replace").read()[-1500:]
+    except OSError as e:
+        tail = f"(no log: {e})"
+    return (f"[bench] model: pid {p.pid} {'running' if p.poll() is None else f'exited {p.returncode}'}"
+            f", capture's last frame at clock {c0}, 5 s later {c1}; vsim.log ends:\n{tail}")
+
+
 def main():
     global PORT
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
@@ -286,6 +306,9 @@ def main():
         bench_fail("plnet", f"{type(e).__name__}: {e}")
         failed = True
     finally:
+        if failed:
+            log.flush()
+            print(model_state(p, pcap, log.name), file=sys.stderr, flush=True)
         p.kill()
         p.wait()
         log.close()

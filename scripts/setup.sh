@@ -46,8 +46,14 @@ if [ ! -f "$STAMP" ] || [ "$REQ" -nt "$STAMP" ] || [ "$ROOT/pyproject.toml" -nt 
   "$VENV/bin/python" -m pip install -q --upgrade pip==24.3.1
   "$VENV/bin/python" -m pip install -q -r "$REQ" \
     || { echo "[setup] ERROR: pip could not install requirements.txt" >&2; exit 1; }
-  "$VENV/bin/python" -m pip install -q --no-deps -e "$ROOT" \
-    || { echo "[setup] ERROR: pip could not install the project itself" >&2; exit 1; }
+  # the project itself (editable) only into its own venv: a venv shared with another
+  # checkout (a symlinked .venv in a git worktree) keeps pointing at that checkout
+  if [ "$(readlink -f "$VENV")" = "$(readlink -f "$ROOT")/.venv" ]; then
+    "$VENV/bin/python" -m pip install -q --no-deps -e "$ROOT" \
+      || { echo "[setup] ERROR: pip could not install the project itself" >&2; exit 1; }
+  else
+    echo "[setup] $VENV is another checkout's venv: the project is not installed into it"
+  fi
   touch "$STAMP"
 fi
 # The dashboard's plotting library, bundled locally (the page loads nothing from the internet):

@@ -88,9 +88,12 @@ class MNIso(wiring.Component):
         for i in range(n):
             slot = getattr(csr, f"slot{i}")
             m.d.comb += [core.cn_node_id[i].eq(slot.node_id), core.cn_enable[i].eq(slot.enable),
-                         core.cn_rd[i].eq(slot.rd),
-                         core.setpoints[i].eq(Cat(getattr(csr, f"setpoints{i}_w{k}")
-                                                  for k in range(SP_WORDS)))]
+                         core.cn_rd[i].eq(slot.rd)]
+        with m.Switch(core.sp_slot):        # only the polled slot's words are put together
+            for i in range(n):
+                with m.Case(i):
+                    m.d.comb += core.sp_data.eq(Cat(getattr(csr, f"setpoints{i}_w{k}")
+                                                    for k in range(SP_WORDS)))
 
         # --- PRes header bytes 17..19, staged per frame, taken with the good PRes
         r = rx.rx

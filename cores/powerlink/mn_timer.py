@@ -59,7 +59,10 @@ class MNTimer(wiring.Component):
     ``async_guard_ticks`` clocks before the next slot, so a frame of at most that many
     clocks of wire time plus IFG never holds the SoC back.
 
-    Data: ``setpoints[i]`` in (PReq payload of slot i, sampled when its PReq starts),
+    Data: ``sp_slot`` out / ``sp_data`` in: the PReq payload of slot ``sp_slot``, sampled when
+    its PReq starts (a fetch port, not all slots' setpoints as one port: an 8-slot array is a
+    3840-bit value, which the SoC would build from its CSR words on every clock - 10 % of the
+    6-SoC plnet model's time in Verilator; :class:`MNNode` offers the array for tests),
     ``feedback[i]`` out (payload of slot i's last good PRes), ``pres_stb`` (bit i pulses on
     a good PRes of slot i).
 
@@ -97,7 +100,7 @@ class MNTimer(wiring.Component):
             "preq_flags": In(8, init=frames.FL_RD), "pdo_version": In(8),
             "mn_nmt_status": In(8, init=frames.ST_OPERATIONAL),
             "soa_svid": In(8, init=frames.SV_NONE), "soa_target": In(8),
-            "setpoints": In(data.ArrayLayout(Setpoints, n_cns)),
+            "sp_slot": Out(range(n_cns)), "sp_data": In(Setpoints),
             "feedback": Out(data.ArrayLayout(Feedback, n_cns)),
             "pres_stb": Out(n_cns),
             "cycles": Out(32), "cycle_overrun": Out(16), "late": Out(1),
@@ -152,6 +155,7 @@ class MNTimer(wiring.Component):
         m.d.comb += [self.soa_sent_svid.eq(soa_svid), self.soa_sent_target.eq(soa_target)]
         idx = Signal(7)
         body = Signal(Setpoints.size)
+        m.d.comb += self.sp_slot.eq(k)
         hdr = lambda dst_mac: {i: b for i, b in enumerate(dst_mac)} | \
             {6 + i: b for i, b in enumerate(mn_mac)} | \
             {12: frames.ETHERTYPE >> 8, 13: frames.ETHERTYPE & 0xFF, 16: frames.NODE_MN}
@@ -244,11 +248,11 @@ class MNTimer(wiring.Component):
                                  soa_target.eq(self.soa_target)]
                     m.next = "SOA"
                 with m.Elif(self.cn_enable.bit_select(k, 1)):
+                    m.d.sync += body.eq(self.sp_data)     # slot k's: sp_slot is k
                     for i in range(n):
                         with m.If(k == i):
                             rd = self.cn_rd[i]
-                            m.d.sync += [body.eq(self.setpoints[i]),
-                                         node.eq(self.cn_node_id[i]),
+                            m.d.sync += [node.eq(self.cn_node_id[i]),
                                          pflags.eq(Mux(rd, self.preq_flags,
                                                        self.preq_flags & (0xFF ^ frames.FL_RD)))]
                     m.d.sync += idx.eq(0)
@@ -311,7 +315,14 @@ class MNTimer(wiring.Component):
 
 class MNNode(OnRMII):
     """The MN's gateware on RMII pins: :class:`~.rmii.RMIIRx` -> :class:`MNTimer` ->
-    :class:`~.rmii.RMIITx`; timer ports forwarded under the same names."""
+    :class:`~.rmii.RMIITx`; timer ports forwarded under the same names, the setpoints fetch
+    port as one array ``setpoints[i]`` (slot i's PReq payload)."""
 
     def __init__(self, n_cns, mac_prefix=frames.MAC_PREFIX):
-        super().__init__(MNTimer(n_cns, mac_prefix))
+        super().__init__(MNTimer(n_cns, mac_prefix), hidden=("sp_slot", "sp_data"),
+                         extra={"setpoints": In(data.ArrayLayout(Setpoints, n_cns))})
+
+    def elaborate(self, platform):
+        m = super().elaborate(platform)
+        m.d.comb += self.core.sp_data.eq(self.setpoints[self.core.sp_slot])
+        return m

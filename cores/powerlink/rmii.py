@@ -213,14 +213,18 @@ class OnRMII(wiring.Component):
 
     _PHY_SIDE = ("rx", "tx", "tx_en")
 
-    def __init__(self, core):
+    def __init__(self, core, hidden=(), extra=None):
+        """``hidden``: core members a subclass connects itself (not forwarded); ``extra``:
+        members it adds for them."""
         self.core = core
         self.phy_rx, self.phy_tx = RMIIRx(), RMIITx()
+        self._hidden = tuple(self._PHY_SIDE) + tuple(hidden)
         members = {"rmii": Out(RMIISignature())}
         for name, member in core.signature.members.items():
-            if name not in self._PHY_SIDE:
+            if name not in self._hidden:
                 members[name] = member
         members["rx_frames_bad"] = Out(16)
+        members.update(extra or {})
         super().__init__(members)
 
     def elaborate(self, platform):
@@ -234,7 +238,7 @@ class OnRMII(wiring.Component):
         wiring.connect(m, rx.rx, core.rx)
         wiring.connect(m, core.tx, tx.i)
         for name, member in core.signature.members.items():
-            if name in self._PHY_SIDE:
+            if name in self._hidden:
                 continue
             if member.flow == In:
                 m.d.comb += getattr(core, name).eq(getattr(self, name))

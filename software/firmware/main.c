@@ -13,9 +13,19 @@ int main(void)
 {
 #ifdef CONFIG_CPU_HAS_INTERRUPT
 	irq_setmask(0);
-	irq_setie(1);
 #endif
 	uart_init();
+	/* Drop what was typed before the firmware listened (a console that sent newlines while
+	 * the SoC booted). LiteX's UART raises its RX event on the RX FIFO *becoming* non-empty,
+	 * and uart_init() pops only one character: with two or more waiting, the FIFO never
+	 * becomes non-empty again, no RX interrupt ever comes and the console is deaf for good
+	 * (seen in the plnet model: `pl mn` got no echo in 180 s). Interrupts are still off, so
+	 * the ISR cannot race this. */
+	while (!uart_rxempty_read())
+		uart_ev_pending_write(UART_EV_RX);
+#ifdef CONFIG_CPU_HAS_INTERRUPT
+	irq_setie(1);
+#endif
 	printf("\nroboy-soc firmware " FW_VERSION "\n");
 	printf("type 'help' for commands\n");
 #ifdef CSR_PLSTRAP_BASE

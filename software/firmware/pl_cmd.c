@@ -144,23 +144,23 @@ static int cmd_sdo(int argc, char **argv)
 	uint64_t value = 0;
 	int write = argc > 2 && !strcmp(argv[2], "write");
 	if (need_mn())
-		return 1;
+		return SHELL_REPORTED;
 	if (argc < 6 || shell_parse_u32(argv[3], &node) || shell_parse_u32(argv[4], &index) ||
 	    shell_parse_u32(argv[5], &sub) || (write && (argc < 7 || parse_u64(argv[6], &value)))
 	    || (write && argc > 7 && shell_parse_u32(argv[7], &size)) ||
 	    (size != 1 && size != 2 && size != 4 && size != 8) || (size < 8 && value >> (8 * size))) {
 		printf("usage: pl sdo read <node> <index> <sub> | pl sdo write <node> <index> <sub> "
 		       "<value> [size 1|2|4|8, default 4]\n");
-		return 1;
+		return SHELL_REPORTED;
 	}
 	struct mn_cn *c = mn_find(node);
 	if (!c || !c->in_iso) {
 		printf("error: CN %u is not in the cycle\n", node);
-		return 1;
+		return SHELL_REPORTED;
 	}
 	if (mn_sdo_start(c, write, index, sub, value, size)) {
 		printf("error: an SDO transfer to CN %u is already running\n", node);
-		return 1;
+		return SHELL_REPORTED;
 	}
 	/* keep the cycle running while we wait; the client gives up by itself after SDO_WAIT_CYCLES */
 	uint32_t cyc0 = mn.st.cycles;
@@ -195,7 +195,7 @@ static int cmd_pl(int argc, char **argv)
 	if (!strcmp(sub, "node")) {
 		if (argc < 3 || shell_parse_u32(argv[2], &a) || a < 1 || a > 239) {
 			printf("usage: pl node <1..239> [basic-ethernet-timeout-us]\n");
-			return 1;
+			return SHELL_REPORTED;
 		}
 		cn_start(a);
 		if (argc > 3 && !shell_parse_u32(argv[3], &v))
@@ -214,23 +214,23 @@ static int cmd_pl(int argc, char **argv)
 			if (!strcmp(opt, "-r")) {
 				if (shell_parse_u32(val, &rt) || !rt) {
 					printf("error: bad response time '%s' (ns, > 0)\n", val);
-					return 1;
+					return SHELL_REPORTED;
 				}
 			} else if (!strcmp(opt, "-a")) {
 				if (shell_parse_u32(val, &ar) || ar > 100000) {
 					printf("error: bad async response time '%s' (us, 0..100000)\n",
 					       val);
-					return 1;
+					return SHELL_REPORTED;
 				}
 			} else if (!strcmp(opt, "-m")) {
 				if (shell_parse_u32(val, &mtu) || mtu < PL_MTU_MIN || mtu > PL_MTU_MAX) {
 					printf("error: bad MTU '%s' (bytes, %u..%u)\n", val,
 					       PL_MTU_MIN, PL_MTU_MAX);
-					return 1;
+					return SHELL_REPORTED;
 				}
 			} else {
 				printf("error: unknown option '%s' (-r <ns>, -m <mtu>, -a <us>)\n", opt);
-				return 1;
+				return SHELL_REPORTED;
 			}
 			first += 2;
 		}
@@ -238,13 +238,13 @@ static int cmd_pl(int argc, char **argv)
 			printf("usage: pl mn <cycle-us> [-r <cn-response-ns>] [-m <async-mtu>] "
 			       "[-a <async-response-us>] <cn-id> [cn-id ...]   (no ids: the loaded "
 			       ".cdc's 0x1F81)\n");
-			return 1;
+			return SHELL_REPORTED;
 		}
 		if (cdc_loaded() && cdc_cycle_us() && cdc_cycle_us() != a) {
 			/* the CNs' DCFs carry 0x1006: they would run another cycle than the MN */
 			printf("error: cycle %u us is not the .cdc's 0x1006 (%u us)\n", a,
 			       (unsigned)cdc_cycle_us());
-			return 1;
+			return SHELL_REPORTED;
 		}
 		for (int i = 0; argc <= first && i < cdc_node_count(); i++)
 			if (cdc_node_at(i)->assignment & 1 && n < MN_MAX_CNS)
@@ -252,7 +252,7 @@ static int cmd_pl(int argc, char **argv)
 		for (int i = first; i < argc; i++) {
 			if (shell_parse_u32(argv[i], &b) || b < 1 || b > 239 || n == MN_MAX_CNS) {
 				printf("error: bad CN id '%s'\n", argv[i]);
-				return 1;
+				return SHELL_REPORTED;
 			}
 			cns[n++] = b;
 		}
@@ -267,7 +267,7 @@ static int cmd_pl(int argc, char **argv)
 			       (unsigned)pl_wire_ns(24 + PRES_PAYLOAD), (unsigned)pl_wire_ns(60),
 			       (unsigned)pl_async_slot_ns(mtu, ar * 1000), 14 + mtu,
 			       (unsigned)pl_wire_ns(14 + mtu), ar, (unsigned)PL_CN_ASYNC_GUARD_NS);
-			return 1;
+			return SHELL_REPORTED;
 		}
 		od.cycle_len_us = a;              /* the MN's own 0x1006; written to each CN at boot */
 		mn_start(a, cns, n, rt, mtu, ar);
@@ -294,7 +294,7 @@ static int cmd_pl(int argc, char **argv)
 	if (!strcmp(sub, "drop")) {
 		if (argc != 4 || strcmp(argv[2], "sdo") || shell_parse_u32(argv[3], &a)) {
 			printf("usage: pl drop sdo <n>   (drop the next n received SDO frames)\n");
-			return 1;
+			return SHELL_REPORTED;
 		}
 		pl.drop_sdo = a;
 		return 0;
@@ -313,14 +313,14 @@ static int cmd_pl(int argc, char **argv)
 		       "READY_TO_OPERATE, then reset the communication, once)\n"
 		       "           pl fault mute <n 1..1000>   (firmware PRes: answer none of the next n PReqs, "
 		       "staying in its NMT state)\n");
-		return 1;
+		return SHELL_REPORTED;
 	}
 	if (!strcmp(sub, "late")) {
 		if (argc < 3 || argc > 4 || shell_parse_u32(argv[2], &a) || !a || a > 100000 ||
 		    (argc == 4 && strcmp(argv[3], "raw"))) {
 			printf("usage: pl late <us 1..100000> [raw]   (answer the next SoA invitation "
 			       "that late; raw: without the firmware's gate check)\n");
-			return 1;
+			return SHELL_REPORTED;
 		}
 		pl.late_us = a;
 		pl.late_raw = argc == 4;
@@ -330,7 +330,7 @@ static int cmd_pl(int argc, char **argv)
 		/* pl preq <cn> <motors 0..12>: that CN's PReq payload maps the first n motors */
 		struct mn_cn *c;
 		if (need_mn())
-			return 1;
+			return SHELL_REPORTED;
 		unsigned int bytes = 0;
 		if (argc < 4 || argc > 5 || shell_parse_u32(argv[2], &a) || !(c = mn_find(a)) ||
 		    shell_parse_u32(argv[3], &b) || b > PL_MOTORS ||
@@ -338,12 +338,12 @@ static int cmd_pl(int argc, char **argv)
 			printf("usage: pl preq <cn-id> <motors 0..%d> [bytes 0..%d]   (PReq payload %d "
 			       "bytes per motor, zero-padded to bytes)\n", PL_MOTORS, PREQ_PAYLOAD,
 			       PREQ_MOTOR_BYTES);
-			return 1;
+			return SHELL_REPORTED;
 		}
 		if (mn.hw_soc) {
 			printf("error: the gateware engine (pl_iso) sends the full %d-byte PReq "
 			       "payload\n", PREQ_PAYLOAD);
-			return 1;
+			return SHELL_REPORTED;
 		}
 		c->preq_motors = b;
 		c->preq_bytes = bytes;
@@ -354,11 +354,11 @@ static int cmd_pl(int argc, char **argv)
 		unsigned int mode = 0;
 		struct mn_cn *c;
 		if (need_mn())
-			return 1;
+			return SHELL_REPORTED;
 		if (argc < 5 || shell_parse_u32(argv[2], &a) || shell_parse_u32(argv[3], &b) ||
 		    b > PL_MOTORS || !(c = mn_find(a)) || (argc > 5 && shell_parse_u32(argv[5], &mode))) {
 			printf("usage: pl set <cn-id> <motor 1..12, 0 = all> <setpoint> [mode]\n");
-			return 1;
+			return SHELL_REPORTED;
 		}
 		int32_t sp = strtol(argv[4], 0, 0);
 		for (int m = 0; m < PL_MOTORS; m++)
@@ -373,7 +373,7 @@ static int cmd_pl(int argc, char **argv)
 			struct mn_cn *c;
 			if (argc < 3 || shell_parse_u32(argv[2], &a) || !(c = mn_find(a))) {
 				printf("usage: pl motors <cn-id>\n");
-				return 1;
+				return SHELL_REPORTED;
 			}
 #ifdef CSR_PL_ISO_BASE
 			if (mn.hw_soc)
@@ -396,7 +396,7 @@ static int cmd_pl(int argc, char **argv)
 		}
 		if (argc < 4 || shell_parse_u32(argv[2], &a) || shell_parse_u32(argv[3], &b)) {
 			printf("usage: pl od [<index> <sub>]\n");
-			return 1;
+			return SHELL_REPORTED;
 		}
 		if (pl.role == PL_ROLE_CN)
 			cn_refresh_object(a, b);
@@ -420,19 +420,19 @@ static int cmd_pl(int argc, char **argv)
 		} else if (!strcmp(op, "hex") && argc == 4) {
 			if (cdc_append_hex(argv[3])) {
 				printf("error: cdc: not hex bytes, or beyond its 4096 bytes\n");
-				return 1;
+				return SHELL_REPORTED;
 			}
 		} else if (!strcmp(op, "done") && argc == 3) {
 			if (cdc_finish(err, sizeof(err))) {
 				printf("error: cdc: %s\n", err);
-				return 1;
+				return SHELL_REPORTED;
 			}
 			cdc_show();
 		} else if (!strcmp(op, "show") && argc <= 3) {
 			cdc_show();
 		} else {
 			printf("usage: pl cdc clear | hex <hex bytes> | done | show\n");
-			return 1;
+			return SHELL_REPORTED;
 		}
 		return 0;
 	}
@@ -441,7 +441,7 @@ static int cmd_pl(int argc, char **argv)
 		return 0;
 	}
 	printf("error: unknown 'pl %s'\n", sub);
-	return 1;
+	return SHELL_REPORTED;
 }
 SHELL_COMMAND(pl, "POWERLINK: status|node <id>|mn <cycle-us> <cns..>|stop|nodes|stats|log|"
 	      "set|preq|motors|sdo|drop|late|fault|od|pdo|cdc", cmd_pl);

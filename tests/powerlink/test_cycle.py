@@ -31,6 +31,11 @@ def test_boot_to_operational(plnet):
     # figure as cores.powerlink.frames.min_cycle_us): 2182 is refused and nothing starts
     out = mn.cmd("pl mn 2182 1 2")
     assert "error: cycle 2182 us (0x1006) too short for 2 CNs: needs >= 2183 us" in out, out
+    # every refusal is said once: no second "error: pl failed" from the shell
+    assert "error: pl failed" not in out, out
+    assert mn.cmd("pl set 1 1 100") == "error: not running as MN (use 'pl mn ...')\n"
+    assert mn.cmd("pl mn 400 -m 5 1") == "error: bad MTU '5' (bytes, 300..1500)\n"
+    assert mn.cmd("pl bogus") == "error: unknown 'pl bogus'\n"
     assert "role: none" in mn.cmd("pl status")
     out = mn.cmd(f"pl mn {CYCLE_US} 1 2")
     assert "role: MN" in out

@@ -54,6 +54,9 @@ def net():
     try:
         time.sleep(0.5)
         mn = _Console(f"socket://127.0.0.1:{PORT}", timeout=60)
+        # typed while the MN boots (this slow model boots for ~1-3 s of wall time): the
+        # firmware must drop it, not go deaf (test_console_answers_after_typing_during_boot)
+        mn.port.write(b"\n" * 8)
         mn.wait_prompt(60)
         cns = {k: _Console(f"socket://127.0.0.1:{PORT + k}", timeout=60)
                for k in range(1, N + 1)}
@@ -74,6 +77,14 @@ def _frames(pcap):
 
 def _mtyp(fr):
     return fr.data[14]
+
+
+def test_console_answers_after_typing_during_boot(net):
+    """LiteX's UART signals RX on the FIFO becoming non-empty: newlines typed before
+    uart_init() used to leave it non-empty for good, and the MN's console never echoed again
+    (CI: `pl mn` got nothing in 180 s). The fixture typed 8 of them during the boot."""
+    mn, _, _ = net
+    assert "Roboy POWERLINK MN (plnet)" in mn.command("version")
 
 
 def test_cycle_budget_and_response_time_refusals(net):
