@@ -82,7 +82,8 @@ def cmd_status(a):
 
 
 def cmd_set(a):
-    items = [entry(*_entry_args(x)) for x in [a.target] + (a.also or [])]
+    items = [entry(*_entry_args(x)) for x in [[a.node, a.motor, a.mode, a.setpoint]]
+             + (a.also or [])]
     with _client(a) as c:
         s = c.wait_ack(c.set_many(items), a.timeout)
         if a.hold:
@@ -199,9 +200,10 @@ def parser():
     s.set_defaults(func=cmd_status)
     s = sub.add_parser("set", help="set motors, print their feedback")
     _common(s)
-    s.add_argument("target", nargs=4, metavar=("NODE", "MOTOR", "MODE", "SETPOINT"),
-                   help="CN id, motor 0..11, mode (position, velocity, displacement, pwm, "
-                        "disable or 0..3, 255), setpoint (int32, the mode's unit)")
+    s.add_argument("node", help="CN id (1..239)")
+    s.add_argument("motor", help="motor 0..11")
+    s.add_argument("mode", help="position, velocity, displacement, pwm, disable (or 0..3, 255)")
+    s.add_argument("setpoint", help="int32, in the mode's unit (MyoControl)")
     s.add_argument("--also", nargs=4, action="append",
                    metavar=("NODE", "MOTOR", "MODE", "SETPOINT"),
                    help="another motor in the same datagram (repeatable; default none)")

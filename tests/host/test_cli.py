@@ -1,0 +1,128 @@
+"""``python -m software.host``: every subcommand against the behavioural model; everything a
+user can type wrong is one ``error:`` line, exit 2, no traceback."""
+import os
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from software.host.cli import parser
+from software.host.client import read_record
+from software.host.mnmodel import MNModel
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def run(*args, timeout=30):
+    return subprocess.run([sys.executable, "-m", "software.host", *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=timeout,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+
+
+@pytest.fixture(scope="module")
+def mn():
+    with MNModel(port=0, nodes=(1, 2, 3), period_s=0.001, tau_s=0.005) as m:
+        yield m
+
+
+def free_port():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def one_error(r):
+    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
+    assert "Traceback" not in r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), r.stderr
+    return lines[0]
+
+
+def test_every_option_has_help_with_its_default():
+    p = parser()
+    sub = next(a for a in p._actions if a.dest == "cmd")
+    assert set(sub.choices) == {"status", "set", "stream", "record", "model", "ros"}
+    for name, sp in sub.choices.items():
+        for a in sp._actions:
+            if a.option_strings and a.dest != "help":
+                assert a.help and "default" in a.help, (name, a.option_strings)
+    r = run("set", "--help")
+    assert r.returncode == 0 and "--watchdog-ms" in r.stdout
+
+
+def test_status(mn):
+    r = run("status", "--port", mn.address[1])
+    assert r.returncode == 0, r.stderr
+    assert "cycle" in r.stdout and "CN 3: NMT 0xFD" in r.stdout
+
+
+def test_set_hold_moves_the_motor(mn):
+    r = run("set", "--port", mn.address[1], "2", "5", "position", "800", "--also", "3", "0",
+            "velocity", "-10", "--hold", "0.3")
+    assert r.returncode == 0, r.stderr
+    line = next(ln for ln in r.stdout.splitlines() if "cn2_m5" in ln)
+    assert abs(int(line.split()[2]) - 800) <= 1, line
+    assert mn.state(3, 0)[:2] == (1, -10)
+
+
+def test_stream_and_record(mn, tmp_path):
+    r = run("stream", "--port", mn.address[1], "--duration", "0.2", "--motors", "1:0,2:5")
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert len(lines) > 50 and all("cn1_m0=" in ln and "cn2_m5=" in ln for ln in lines)
+    f = tmp_path / "rec.jsonl"
+    r = run("record", f, "--port", mn.address[1], "--duration", "0.2", "--every", "2")
+    assert r.returncode == 0, r.stderr
+    cycles = [s.feedback.cycle for s in read_record(f)]
+    assert len(cycles) > 25 and all(c % 2 == 0 for c in cycles)
+
+
+def test_model_runs_and_stops():
+    r = run("model", "--port", 0, "--duration", "0.3", "--nodes", "4,5")
+    assert r.returncode == 0, r.stderr
+    assert "CNs [4, 5]" in r.stdout and "stopped" in r.stdout
+
+
+@pytest.mark.parametrize("args, says", [
+    (("set", "0", "1", "position", "5"), "node 0"),
+    (("set", "1", "12", "position", "5"), "motor 12"),
+    (("set", "1", "1", "turbo", "5"), "mode 'turbo'"),
+    (("set", "1", "1", "position", "5e9"), "integers"),
+    (("set", "1", "1", "position", str(2 ** 31)), f"setpoint {2 ** 31}"),
+    (("set", "1", "1", "position"), "setpoint"),
+    (("stream", "--motors", "x"), "--motors 'x'"),
+    (("status", "--watchdog-ms", "5"), "watchdog_ms 5"),
+    (("status", "--bind", "nonsense"), "--bind 'nonsense'"),
+    (("status", "--timeout", "-1"), "--timeout -1"),
+    (("status", "--mn", "no.such.host.invalid"), "no.such.host.invalid"),
+    (("model", "--nodes", "1,x"), "--nodes '1,x'"),
+    (("model", "--nodes", "0"), "nodes (0,)"),
+    (("frobnicate",), "invalid choice"),
+    ((), "required"),
+])
+def test_user_errors_are_one_line(mn, args, says):
+    extra = ("--port", mn.address[1]) if args and args[0] in ("set", "stream", "status") else ()
+    assert says in one_error(run(*args, *extra))
+
+
+def test_unreachable_mn():
+    msg = one_error(run("status", "--port", free_port(), "--timeout", "0.3"))
+    assert "no feedback from the MN at 127.0.0.1" in msg
+
+
+def test_port_in_use(mn):
+    assert "already in use" in one_error(run("model", "--port", mn.address[1],
+                                                     "--duration", "0.1"))
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    try:
+        msg = one_error(run("status", "--port", mn.address[1], "--bind",
+                            f"127.0.0.1:{s.getsockname()[1]}"))
+    finally:
+        s.close()
+    assert "cannot bind" in msg and "in use" in msg
