@@ -129,14 +129,13 @@ def cmd_stream(a):
     with _client(a) as c:
         c.wait_ack(c.keepalive(), a.timeout)
         c.start_keepalive()
-        n = 0
+        started = time.monotonic()
         for s in c.stream(duration=a.duration, timeout=a.timeout):
             fb, ms = s.feedback, s.motors()
             show = [k for k in (keys or sorted(ms)) if k in ms]
             print(f"{s.t_rx:.6f} cycle {fb.cycle} part {fb.part}/{fb.parts} flags {fb.flags}"
                   + "".join(f" cn{k[0]}_m{k[1]}={ms[k].position}" for k in show), flush=True)
-            n += 1
-        _stopped(c, a, n)
+        _stopped(c, a, started)
     return 0
 
 
@@ -148,16 +147,21 @@ def cmd_record(a):
             rec = Recorder(a.file)
         except OSError as e:
             raise HostError(f"cannot write {a.file}: {e.strerror}") from None
-        with rec:
-            c.stream(duration=a.duration, timeout=a.timeout, callback=rec.write)
-        print(f"{a.file}: {rec.count} feedback datagrams, dropped {dict(c.dropped) or 0}")
-        _stopped(c, a, rec.count)
+        started = time.monotonic()
+        try:
+            with rec:
+                c.stream(duration=a.duration, timeout=a.timeout, callback=rec.write)
+        finally:             # Ctrl-C included: say what is in the file
+            print(f"{a.file}: {rec.count} feedback datagrams, dropped {dict(c.dropped) or 0}")
+        _stopped(c, a, started)
     return 0
 
 
-def _stopped(c, a, n):
-    if a.duration is not None and n == 0:
-        raise HostError(f"no feedback from the MN at {c.mn[0]}:{c.mn[1]}")
+def _stopped(c, a, started):
+    """The stream ended: fine at --duration, an error if the MN fell silent before."""
+    if a.duration is None or time.monotonic() < started + a.duration - 0.05:
+        raise HostError(f"feedback from the MN at {c.mn[0]}:{c.mn[1]} stopped (none for "
+                        f"{a.timeout} s)")
 
 
 def cmd_model(a):

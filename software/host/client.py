@@ -240,7 +240,7 @@ class Client:
                 return s
         if last is None:
             raise HostError(f"no feedback from the MN at {self.mn[0]}:{self.mn[1]} within "
-                            f"{timeout} s (is it running? right address and port?)")
+                            f"{timeout} s (is it running? right address and port? a first command it rejected gets no feedback)")
         raise HostError(f"the MN at {self.mn[0]}:{self.mn[1]} did not accept command seq {seq}"
                         f" (its reject counter: {last.feedback.rejected})")
 

@@ -115,6 +115,32 @@ def test_unreachable_mn():
     assert "no feedback from the MN at 127.0.0.1" in msg
 
 
+def test_mn_falling_silent_mid_stream():
+    m = MNModel(port=0).start()
+    p = subprocess.Popen([sys.executable, "-m", "software.host", "stream", "--port",
+                          str(m.address[1]), "--timeout", "0.3"], cwd=ROOT, text=True,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)})
+    try:
+        assert p.stdout.readline().split()[1] == "cycle"
+        m.stop()
+        out, err = p.communicate(timeout=20)
+    finally:
+        p.kill() if p.poll() is None else None
+        m.stop()
+    assert p.returncode == 2 and err.strip().splitlines() == [
+        f"error: feedback from the MN at 127.0.0.1:{m.address[1]} stopped (none for 0.3 s)"]
+
+
+def test_ros_without_a_master(mn):
+    env_port = free_port()
+    r = subprocess.run([sys.executable, "-m", "software.host", "ros", "--port",
+                        str(mn.address[1])], cwd=ROOT, capture_output=True, text=True,
+                       timeout=60, env={**os.environ, "PYTHONPATH": str(ROOT),
+                                        "ROS_MASTER_URI": f"http://127.0.0.1:{env_port}"})
+    assert "no ROS master at" in one_error(r) or "rospy not found" in one_error(r)
+
+
 def test_port_in_use(mn):
     assert "already in use" in one_error(run("model", "--port", mn.address[1],
                                                      "--duration", "0.1"))
