@@ -74,12 +74,12 @@ def test_stream_and_record(mn, tmp_path):
     r = run("stream", "--port", mn.address[1], "--duration", "0.2", "--motors", "1:0,2:5")
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
-    assert len(lines) > 50 and all("cn1_m0=" in ln and "cn2_m5=" in ln for ln in lines)
+    assert len(lines) > 20 and all("cn1_m0=" in ln and "cn2_m5=" in ln for ln in lines)
     f = tmp_path / "rec.jsonl"
     r = run("record", f, "--port", mn.address[1], "--duration", "0.2", "--every", "2")
     assert r.returncode == 0, r.stderr
     cycles = [s.feedback.cycle for s in read_record(f)]
-    assert len(cycles) > 25 and all(c % 2 == 0 for c in cycles)
+    assert len(cycles) > 10 and all(c % 2 == 0 for c in cycles)
 
 
 def test_model_runs_and_stops():

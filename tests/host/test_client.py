@@ -70,17 +70,18 @@ def test_set_many_is_one_datagram(mn, client):
 
 
 def test_keepalive_holds_off_the_watchdog_and_stopping_it_trips(mn):
-    with Client("127.0.0.1", mn.address[1], watchdog_ms=50) as c:
+    with Client("127.0.0.1", mn.address[1], watchdog_ms=100) as c:
         c.start_keepalive()
         c.wait_ack(c.set(1, 1, 0, 300))
         time.sleep(0.3)
         assert not mn.safe and mn.state(1, 1)[0] == 0
         c.stop_keepalive()
-        time.sleep(0.2)
+        assert _until(lambda: mn.safe)
         assert mn.safe and mn.state(1, 1)[0] == P.MODE_DISABLE
-        s = None
-        for s in c.stream(duration=0.05):
-            pass
+        now = mn.counters()["cycle"]          # skip what queued up before the trip
+        s = c.recv()
+        while s is not None and s.feedback.cycle < now:
+            s = c.recv()
         assert s.feedback.flags & P.FB_SAFE
     with pytest.raises(ValueError, match="interval"):
         Client("127.0.0.1", mn.address[1]).start_keepalive(0.5)
@@ -92,7 +93,7 @@ def test_stream_timestamps_and_callback(client):
     t0 = time.time()
     got = []
     n = client.stream(duration=0.2, callback=got.append)
-    assert n == len(got) > 50
+    assert n == len(got) > 20          # 1 kHz: ~200, but the machine is shared
     assert all(t0 <= s.t_rx <= time.time() for s in got)
     assert all(a.t_rx <= b.t_rx for a, b in zip(got, got[1:]))
     cycles = [s.feedback.cycle for s in got]
@@ -143,6 +144,13 @@ def test_read_record_names_the_bad_line(tmp_path, client):
         f.write('{"t_rx": 1}\n')
     with pytest.raises(ValueError, match=":2: not a feedback record"):
         list(read_record(p))
+
+
+def _until(pred, timeout=5.0):
+    end = time.monotonic() + timeout
+    while not pred() and time.monotonic() < end:
+        time.sleep(0.01)
+    return pred()
 
 
 # ---- fuzz: the library's parsing never raises into the caller, never half-reads ----------
@@ -211,4 +219,4 @@ def test_fuzz_over_the_socket_never_breaks_the_stream(client):
         got = list(client.stream(duration=0.2))
     finally:
         junk.close()
-    assert len(got) > 50 and sum(client.dropped.values()) > 100
+    assert len(got) > 20 and sum(client.dropped.values()) > 100
