@@ -62,8 +62,17 @@ def _int_in(name, v, lo, hi):
     return v
 
 
+_MODE_SET = frozenset(P.MODES) | {P.MODE_DISABLE}
+
+
 def entry(node, motor, mode, setpoint):
     """A checked :class:`.protocol.Entry` (ValueError naming the bad value)."""
+    # fast path for the common case (plain ints in range): a 1 kHz loop over 60 motors calls
+    # this 60000 times a second; anything else takes the checks that name the bad value
+    if type(node) is int and type(motor) is int and type(mode) is int and \
+            type(setpoint) is int and CN_IDS[0] <= node <= CN_IDS[1] and \
+            0 <= motor < P.MOTORS and mode in _MODE_SET and I32[0] <= setpoint <= I32[1]:
+        return P.Entry(node, motor, mode, setpoint)
     return P.Entry(_int_in("node", node, *CN_IDS), _int_in("motor", motor, 0, P.MOTORS - 1),
                    mode_number(mode), _int_in("setpoint", setpoint, *I32))
 

@@ -58,6 +58,7 @@ def ros(tmp_path_factory):
                             stdout=open(tmp / "roscore.log", "w"), stderr=subprocess.STDOUT,
                             start_new_session=True)     # its own group: rosmaster, rosout too
     node = mn = None
+    path_before = list(sys.path)
     try:
         from software.host.ros import import_rospy
         rospy = import_rospy()
@@ -83,6 +84,7 @@ def ros(tmp_path_factory):
         if "rospy" in sys.modules:     # before the master goes: it unregisters cleanly
             sys.modules["rospy"].signal_shutdown("tests done")
         _stop(core, group=True)
+        sys.path[:] = path_before      # later test modules do not see Debian's packages
 
 
 def _joint_states(rospy, timeout=30):
