@@ -2,8 +2,8 @@
 
 Topics (standard message types only):
 
-- ``joint_states`` (sensor_msgs/JointState, published at ``--rate`` Hz): every motor of the
-  MN's feedback as joint ``cn<node>_m<motor>``; position, velocity, effort = the motor's
+- ``joint_states`` (sensor_msgs/JointState, at ``--rate`` Hz while feedback comes in;
+  nothing while the MN is silent): every motor of the MN's feedback as joint ``cn<node>_m<motor>``; position, velocity, effort = the motor's
   current (MyoControl units); header.stamp = when the newest feedback datagram arrived.
 - ``motor_command`` (sensor_msgs/JointState, subscribed): ``name`` lists joints
   (``cn1_m3``), ``position`` their setpoints in the mode's unit; the mode is the private
@@ -81,7 +81,7 @@ class MotorBridge:
         mode_number(mode)
         self.default_mode = mode
         self.latest = {}            # (node, motor) -> protocol.Motor
-        self.t_rx = None
+        self.t_rx, self._fresh = None, False
         self.commands = self.bad_commands = 0
         self._lock = threading.Lock()
         self.pub = rospy.Publisher("joint_states", JointState, queue_size=10)
@@ -99,12 +99,13 @@ class MotorBridge:
                 continue
             with self._lock:
                 self.latest.update(s.motors())
-                self.t_rx = s.t_rx
+                self.t_rx, self._fresh = s.t_rx, True
 
     def _publish(self, _event):
         with self._lock:
-            if not self.latest:
+            if not self._fresh:       # MN silent: no new message rather than old values anew
                 return
+            self._fresh = False
             keys = sorted(self.latest)
             ms = [self.latest[k] for k in keys]
             t = self.t_rx
