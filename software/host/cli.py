@@ -59,21 +59,26 @@ def _motor_line(key, m):
             f"setpoint {m.setpoint}")
 
 
+def _whole_cycle(c, s, timeout):
+    """The datagrams of ``s``'s cycle (feedback of > 7 CNs comes in parts), by part."""
+    parts = {s.feedback.part: s}
+    while len(parts) < s.feedback.parts:
+        more = c.recv(timeout)
+        if more is None or more.feedback.cycle != s.feedback.cycle:
+            break                  # a part lost: show what came
+        parts[more.feedback.part] = more
+    return [parts[k] for k in sorted(parts)]
+
+
 def cmd_status(a):
     with _client(a) as c:
         s = c.wait_ack(c.keepalive(), a.timeout)
-        parts = {s.feedback.part: s}
-        while len(parts) < s.feedback.parts:      # the rest of this cycle's feedback
-            more = c.recv(a.timeout)
-            if more is None:
-                break
-            parts[more.feedback.part] = more
         fb = s.feedback
         print(f"MN {c.mn[0]}:{c.mn[1]}: cycle {fb.cycle}, time {fb.time_ns / 1e9:.3f} s, "
               f"{'SAFE (host watchdog tripped)' if fb.flags & P.FB_SAFE else 'ok'}, "
               f"commands rejected {fb.rejected}")
-        for p in sorted(parts):
-            for n in parts[p].feedback.nodes:
+        for part in _whole_cycle(c, s, a.timeout):
+            for n in part.feedback.nodes:
                 enabled = sum(1 for m in n.motors if m.status & 1)
                 print(f"  CN {n.node}: NMT 0x{n.nmt:02X}, "
                       f"PRes {'yes' if n.flags & P.FB_NODE_PRES else 'NO'}, "
@@ -86,19 +91,21 @@ def cmd_set(a):
              + (a.also or [])]
     with _client(a) as c:
         s = c.wait_ack(c.set_many(items), a.timeout)
+        ms = {}
+        for part in _whole_cycle(c, s, a.timeout):
+            ms.update(part.motors())
         if a.hold:
             c.start_keepalive()
             end = time.monotonic() + a.hold
             for s2 in c.stream(duration=a.hold, timeout=a.timeout):
-                s = s2 if any(n.node == items[0].node for n in s2.feedback.nodes) else s
+                ms.update(s2.motors())          # the latest of every motor, all parts
             if time.monotonic() < end - 0.01:
                 raise HostError(f"feedback stopped during --hold (after "
                                 f"{a.hold - (end - time.monotonic()):.1f} s)")
-        ms = s.motors()
         for e in items:
             m = ms.get((e.node, e.motor))
             print(_motor_line((e.node, e.motor), m) if m else
-                  f"  cn{e.node}_m{e.motor}: not in this feedback datagram")
+                  f"  cn{e.node}_m{e.motor}: not in the MN's feedback")
     return 0
 
 

@@ -123,7 +123,7 @@ class Client:
     def send(self, entries=()):
         """Send one command datagram with ``entries`` (protocol.Entry); returns its seq."""
         with self._lock:
-            self._seq = (self._seq + 1) % 2 ** 32
+            self._seq = (self._seq + 1) % 2 ** 32 or 1   # 0 is the feedback's "none yet"
             data = P.pack_command(P.Command(self._seq, tuple(entries), self.feedback_every,
                                             self.watchdog_ms))
             try:
@@ -249,7 +249,8 @@ class Client:
                 return s
         if last is None:
             raise HostError(f"no feedback from the MN at {self.mn[0]}:{self.mn[1]} within "
-                            f"{timeout} s (is it running? right address and port? a first command it rejected gets no feedback)")
+                            f"{timeout} s (is it running? right address and port? a first "
+                            f"command it rejected gets no feedback)")
         raise HostError(f"the MN at {self.mn[0]}:{self.mn[1]} did not accept command seq {seq}"
                         f" (its reject counter: {last.feedback.rejected})")
 

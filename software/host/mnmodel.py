@@ -95,6 +95,7 @@ class MNModel:
         self.cycle = 0
         self.safe = False
         self.last_seq = None          # None: any seq is taken (boot, after a watchdog trip)
+        self.seq_ack = 0              # the last accepted seq, reported also after a trip
         self.peer = None
         self.feedback_every = P.FEEDBACK_EVERY
         self.watchdog_ms = P.WATCHDOG_MS
@@ -126,7 +127,8 @@ class MNModel:
             self.rejects[r.reason] += 1
             return None
         self.accepted += 1
-        self.last_seq, self.peer = cmd.seq, addr
+        self.last_seq = self.seq_ack = cmd.seq
+        self.peer = addr
         self._last_accept_ns = self.time_ns()
         self.safe = False
         if cmd.feedback_every:
@@ -154,7 +156,7 @@ class MNModel:
                 for n in self.nodes]
         parts = [recs[i:i + self._per_part] for i in range(0, len(recs), self._per_part)]
         return [P.pack_feedback(P.Feedback(P.FB_SAFE if self.safe else 0, i, len(parts),
-                                           self.last_seq or 0, self.cycle % 2 ** 32,
+                                           self.seq_ack, self.cycle % 2 ** 32,
                                            self.time_ns(), sum(self.rejects.values()), tuple(p)))
                 for i, p in enumerate(parts)]
 

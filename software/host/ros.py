@@ -3,7 +3,8 @@
 Topics (standard message types only):
 
 - ``joint_states`` (sensor_msgs/JointState, at ``--rate`` Hz while feedback comes in;
-  nothing while the MN is silent): every motor of the MN's feedback as joint ``cn<node>_m<motor>``; position, velocity, effort = the motor's
+  nothing while the MN is silent): every motor of the MN's feedback as joint
+  ``cn<node>_m<motor>``; position, velocity, effort = the motor's
   current (MyoControl units); header.stamp = when the newest feedback datagram arrived.
 - ``motor_command`` (sensor_msgs/JointState, subscribed): ``name`` lists joints
   (``cn1_m3``), ``position`` their setpoints in the mode's unit; the mode is the private
@@ -174,7 +175,8 @@ class DarkroomBridge:
 
     def _transform(self, child, p, q):
         t = self.TransformStamped()
-        t.header.stamp, t.header.frame_id, t.child_frame_id = self.rospy.Time.now(), self.frame, child
+        t.header.stamp, t.header.frame_id = self.rospy.Time.now(), self.frame
+        t.child_frame_id = child
         t.transform.translation.x, t.transform.translation.y, t.transform.translation.z = \
             map(float, p)
         r = t.transform.rotation

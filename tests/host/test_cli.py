@@ -70,6 +70,18 @@ def test_set_hold_moves_the_motor(mn):
     assert mn.state(3, 0)[:2] == (1, -10)
 
 
+def test_eight_cns_come_in_two_parts():
+    with MNModel(port=0, nodes=tuple(range(1, 9))) as m:
+        r = run("status", "--port", m.address[1])
+        assert r.returncode == 0, r.stderr
+        assert [ln.split(":")[0].strip() for ln in r.stdout.splitlines()[1:]] == \
+            [f"CN {n}" for n in range(1, 9)]
+        r = run("set", "--port", m.address[1], "8", "11", "position", "5", "--also", "1", "0",
+                "position", "3")
+        assert r.returncode == 0, r.stderr
+        assert "cn8_m11" in r.stdout and "cn1_m0" in r.stdout and "not in" not in r.stdout
+
+
 def test_stream_and_record(mn, tmp_path):
     r = run("stream", "--port", mn.address[1], "--duration", "0.2", "--motors", "1:0,2:5")
     assert r.returncode == 0, r.stderr

@@ -122,6 +122,7 @@ def test_watchdog_disables_commanded_motors_and_flags_safe(mn):
     except socket.timeout:
         pass
     assert last.flags & P.FB_SAFE and last.nodes[2].motors[11].status & 0x04
+    assert last.seq_ack == 100          # still the last accepted one
     send(m, pc, cmd(5, [(3, 11, 0, 400)]))     # any seq after the trip, as after boot
     assert not m.safe and m.state(3, 11)[0] == 0 and m.accepted == 2
 
