@@ -11,11 +11,12 @@ Topics (standard message types only):
   parameter ``~mode`` (position, velocity, displacement, pwm, disable; read at every message,
   so ``rosparam set /roboy_mn/mode velocity`` switches it). A message is sent to the MN whole
   or not at all (a bad name or value: nothing is sent, a warning is logged).
-- DarkRoom (with ``--darkroom REC``): tf ``world`` -> ``lighthouse_A``/``_B`` (static) and
+- DarkRoom (with ``--darkroom KIND``): tf ``world`` -> ``lighthouse_A``/``_B`` (static) and
   ``world`` -> ``<object id>`` per tracked pose, and the same as geometry_msgs/PoseStamped on
-  ``darkroom/lighthouse_A`` (latched) and ``darkroom/<object id>``. Poses come from
-  :mod:`software.darkroom`'s Tracker fed with a libsurvive recording at recorded speed
-  (``--darkroom-speed``), looping.
+  ``darkroom/lighthouse_A`` (latched) and ``darkroom/<object id>``. The source is one of the
+  dashboard's (software/dashboard/sources.py): a libsurvive recording or a .drec replayed
+  through :mod:`software.darkroom`'s Tracker (looping, ``--darkroom-speed``), the host
+  simulator, or a board's live streams (LiveSession: OOTX, stations located, tracking).
 
 rospy and the message packages live in Debian's /usr/lib/python3/dist-packages, outside the
 project's venv: :func:`import_rospy` appends that directory to *this process's* sys.path (after
@@ -28,12 +29,12 @@ import os
 import re
 import sys
 import threading
-import time
 
 from .client import Client, HostError, entry, mode_number
 
 DIST_PACKAGES = "/usr/lib/python3/dist-packages"
 JOINT = re.compile(r"^cn(\d+)_m(\d+)$")
+DARKROOM_SOURCES = ("recording", "drec", "sim", "live")   # the dashboard's kinds
 
 
 def import_rospy():
@@ -135,29 +136,25 @@ def _topic(name):
 
 
 class DarkroomBridge:
-    """A libsurvive recording replayed through software.darkroom's Tracker -> tf + PoseStamped."""
+    """A DarkRoom source (software/dashboard/sources.py: a recording replayed through the
+    tracker, the host simulator, or a board's live streams) -> tf + PoseStamped. Stations are
+    published (static tf, latched poses) once the source knows them (a live session locates
+    them first) and again if they change."""
 
-    def __init__(self, rospy, rec, json_path=None, speed=1.0, frame="world"):
+    def __init__(self, rospy, source, frame="world"):
         import tf2_ros
         from geometry_msgs.msg import PoseStamped, TransformStamped
-
-        from software.darkroom.agreement import load_libsurvive_session
-        self.rospy, self.frame, self.speed = rospy, frame, speed
+        self.rospy, self.src, self.frame = rospy, source, frame
         self.PoseStamped, self.TransformStamped = PoseStamped, TransformStamped
-        self.sess = load_libsurvive_session(rec, json_path)
         self.tf = tf2_ros.TransformBroadcaster()
         self.static_tf = tf2_ros.StaticTransformBroadcaster()
         self.pubs = {}
         self.published = 0
-        from scipy.spatial.transform import Rotation
-        statics = []
-        for st in self.sess.stations:
-            x, y, z, w = Rotation.from_matrix(st.R).as_quat()
-            child = f"lighthouse_{st.name}"
-            statics.append(self._transform(child, st.t, (w, x, y, z)))
-            self._pub(child, latch=True).publish(self._pose(st.t, (w, x, y, z)))
-        self.static_tf.sendTransform(statics)
-        threading.Thread(target=self._replay, name="darkroom", daemon=True).start()
+        self._stations = None
+        source.bus.subscribe("pose", self.on_pose)
+        source.start()
+        self.timer = rospy.Timer(rospy.Duration(0.5), self._watch)
+        self._watch(None)
 
     def _pub(self, name, latch=False):
         if name not in self.pubs:
@@ -183,32 +180,45 @@ class DarkroomBridge:
         r.w, r.x, r.y, r.z = map(float, q)
         return t
 
+    def _watch(self, _event):
+        if self.src.error:                 # the source thread died: say it once
+            self.rospy.logerr(f"DarkRoom source: {self.src.error}")
+            self.src.error = None
+        st = self.src.stations
+        if not st or st is self._stations:
+            return
+        from scipy.spatial.transform import Rotation
+        self._stations, statics = st, []
+        for s in st:
+            x, y, z, w = Rotation.from_matrix(s.R).as_quat()
+            child = f"lighthouse_{s.name}"
+            statics.append(self._transform(child, s.t, (w, x, y, z)))
+            self._pub(child, latch=True).publish(self._pose(s.t, (w, x, y, z)))
+        self.static_tf.sendTransform(statics)
+
     def on_pose(self, payload):
         obj, p, q = payload["object"], payload["position"], payload["quaternion"]
         self.tf.sendTransform(self._transform(_topic(obj), p, q))
         self._pub(obj).publish(self._pose(p, q))
         self.published += 1
 
-    def _replay(self):
-        from software.darkroom.tracker import Tracker
-        devs = sorted(self.sess.samples)
-        merged = sorted((float(r.t), d, int(r.sensor), int(r.station), int(r.axis),
-                         float(r.angle)) for d in devs for r in self.sess.samples[d])
-        while not self.rospy.is_shutdown():       # loop the recording, a fresh track each time
-            tr = Tracker([self.sess.objects[d] for d in devs], self.sess.stations,
-                         estimator="auto")
-            tr.bus.subscribe("pose", self.on_pose)
-            t0, w0, i = merged[0][0], time.monotonic(), 0
-            while i < len(merged) and not self.rospy.is_shutdown():
-                now = t0 + (time.monotonic() - w0) * self.speed
-                j = i
-                while j < len(merged) and merged[j][0] <= now:
-                    j += 1
-                if j > i:
-                    tr.feed_many(merged[i:j])
-                    i = j
-                else:
-                    time.sleep(0.002)
+
+def darkroom_source(a):
+    """The dashboard's source for the ``--darkroom*`` options (one definition of the kinds)."""
+    import argparse
+
+    from software.dashboard.__main__ import make_source
+    from software.darkroom.errors import DarkRoomError
+    from .cli import _hostport
+    try:
+        src = make_source(argparse.Namespace(
+            source=a.darkroom, file=a.darkroom_file, json=a.darkroom_json,
+            objects=a.darkroom_objects, stations=a.darkroom_stations, motion="wander",
+            udp=_hostport(a.darkroom_udp, "--darkroom-udp"), ootx=a.darkroom_ootx))
+    except (DarkRoomError, OSError) as e:
+        raise HostError(f"--darkroom {a.darkroom}: {e}") from None
+    src.speed = a.darkroom_speed       # replays only; the others run in real time
+    return src
 
 
 def add_arguments(p):
@@ -217,13 +227,25 @@ def add_arguments(p):
     p.add_argument("--mode", default="position",
                    help="default of the ~mode parameter: the mode of motor_command setpoints "
                         "(default position)")
-    p.add_argument("--darkroom", default=None, metavar="REC",
-                   help="libsurvive recording (.rec/.rec.gz) to replay through the DarkRoom "
-                        "tracker as tf + PoseStamped (default: none)")
+    p.add_argument("--darkroom", default=None, choices=DARKROOM_SOURCES,
+                   help="publish DarkRoom poses from: recording (a libsurvive .rec.gz replayed "
+                        "through the tracker), drec (a .drec), sim (the host simulator), live "
+                        "(a board's UDP words + OOTX UART) (default: none)")
+    p.add_argument("--darkroom-file", default=None,
+                   help="recording/drec: the file (default for recording: the shared one)")
     p.add_argument("--darkroom-json", default=None,
-                   help="its .json (stations; default: found beside REC)")
+                   help="recording: its .rec.json (default: found beside it)")
+    p.add_argument("--darkroom-objects", default=None,
+                   help="drec/sim/live: object config (default: the source's own; live needs it)")
+    p.add_argument("--darkroom-stations", default=None,
+                   help="drec: stations file (default: the .drec header's)")
+    p.add_argument("--darkroom-udp", default="127.0.0.1:5005",
+                   help="live: where the words arrive (default 127.0.0.1:5005, the virtual "
+                        "ESP8266's; the MN model on the same PC then needs another --port)")
+    p.add_argument("--darkroom-ootx", default=None,
+                   help="live: OOTX UART bridge URL (default: none)")
     p.add_argument("--darkroom-speed", type=float, default=1.0,
-                   help="replay speed (default 1.0: recorded time)")
+                   help="recording/drec replay speed (default 1.0: recorded time)")
     p.add_argument("--frame", default="world", help="tf parent frame (default world)")
     p.add_argument("--name", default="roboy_mn", help="ROS node name (default roboy_mn)")
 
@@ -240,14 +262,16 @@ def main(a):
     from .cli import _hostport
     c = Client(a.mn, a.port, bind=_hostport(a.bind, "--bind"), watchdog_ms=a.watchdog_ms,
                feedback_every=a.every)
+    src = darkroom_source(a) if a.darkroom else None    # a bad file: error before ROS
     rospy.init_node(a.name, argv=sys.argv[:1])
     c.wait_ack(c.keepalive(), a.timeout)       # the MN answers before we advertise anything
     c.start_keepalive()
     rospy.on_shutdown(c.close)
     MotorBridge(rospy, c, a.rate, a.mode)
-    if a.darkroom:
-        DarkroomBridge(rospy, a.darkroom, a.darkroom_json, a.darkroom_speed, a.frame)
+    if src is not None:
+        DarkroomBridge(rospy, src, a.frame)
+        rospy.on_shutdown(src.stop)
     rospy.loginfo(f"{a.name}: MN {c.mn[0]}:{c.mn[1]}" +
-                  (f", DarkRoom replay of {a.darkroom}" if a.darkroom else ""))
+                  (f", DarkRoom {src.name}" if src is not None else ""))
     rospy.spin()
     return 0

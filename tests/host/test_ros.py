@@ -71,7 +71,8 @@ def ros(tmp_path_factory):
         mn = MNModel(port=0, nodes=(1, 2, 3, 4, 5), period_s=0.001, tau_s=0.005).start()
         node = subprocess.Popen(
             [sys.executable, "-m", "software.host", "ros", "--port", str(mn.address[1]),
-             "--darkroom", str(DEFAULT_REC), "--darkroom-json", str(DEFAULT_JSON),
+             "--darkroom", "recording", "--darkroom-file", str(DEFAULT_REC),
+             "--darkroom-json", str(DEFAULT_JSON),
              "--darkroom-speed", "2"], env=env, cwd=ROOT,
             stdout=open(tmp / "node.log", "w"), stderr=subprocess.STDOUT)
         rospy.init_node("test_host_ros", anonymous=True, disable_signals=True)
