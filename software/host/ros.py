@@ -254,6 +254,7 @@ def main(a):
     if a.rate <= 0 or a.darkroom_speed <= 0:
         raise ValueError(f"--rate {a.rate} / --darkroom-speed {a.darkroom_speed}: must be > 0")
     mode_number(a.mode)
+    src = darkroom_source(a) if a.darkroom else None    # a bad file: said before ROS
     rospy = import_rospy()
     import rosgraph
     if not rosgraph.is_master_online():
@@ -262,7 +263,6 @@ def main(a):
     from .cli import _hostport
     c = Client(a.mn, a.port, bind=_hostport(a.bind, "--bind"), watchdog_ms=a.watchdog_ms,
                feedback_every=a.every)
-    src = darkroom_source(a) if a.darkroom else None    # a bad file: error before ROS
     rospy.init_node(a.name, argv=sys.argv[:1])
     c.wait_ack(c.keepalive(), a.timeout)       # the MN answers before we advertise anything
     c.start_keepalive()

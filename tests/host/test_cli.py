@@ -153,6 +153,17 @@ def test_ros_without_a_master(mn):
     assert "no ROS master at" in one_error(r) or "rospy not found" in one_error(r)
 
 
+@pytest.mark.parametrize("args, says", [
+    (("--darkroom", "recording", "--darkroom-file", "/nonexistent.rec.gz"), "nonexistent"),
+    (("--darkroom", "live"), "--objects"),
+    (("--darkroom", "moon"), "invalid choice"),
+    (("--mode", "turbo"), "mode 'turbo'"),
+    (("--rate", "0"), "--rate 0"),
+])
+def test_ros_option_errors(args, says):
+    assert says in one_error(run("ros", *args, timeout=60))
+
+
 def test_port_in_use(mn):
     assert "already in use" in one_error(run("model", "--port", mn.address[1],
                                                      "--duration", "0.1"))
