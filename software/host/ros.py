@@ -216,7 +216,11 @@ def darkroom_source(a):
             objects=a.darkroom_objects, stations=a.darkroom_stations, motion="wander",
             udp=_hostport(a.darkroom_udp, "--darkroom-udp"), ootx=a.darkroom_ootx))
     except (DarkRoomError, OSError) as e:
-        raise HostError(f"--darkroom {a.darkroom}: {e}") from None
+        # the dashboard's messages name its own options: say ours
+        msg = re.sub(r"--(source|file|objects|stations|json)\b",
+                     lambda m: "--darkroom" if m[1] == "source" else f"--darkroom-{m[1]}",
+                     str(e))
+        raise HostError(f"--darkroom {a.darkroom}: {msg}") from None
     src.speed = a.darkroom_speed       # replays only; the others run in real time
     return src
 

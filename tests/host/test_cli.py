@@ -155,7 +155,7 @@ def test_ros_without_a_master(mn):
 
 @pytest.mark.parametrize("args, says", [
     (("--darkroom", "recording", "--darkroom-file", "/nonexistent.rec.gz"), "nonexistent"),
-    (("--darkroom", "live"), "--objects"),
+    (("--darkroom", "live"), "needs --darkroom-objects"),
     (("--darkroom", "moon"), "invalid choice"),
     (("--mode", "turbo"), "mode 'turbo'"),
     (("--rate", "0"), "--rate 0"),
