@@ -5,8 +5,9 @@ user can run without a board or the Verilator sim (``python -m software.host mod
 
 - UDP on 127.0.0.1 (``port`` 0: the OS picks one, see ``address``);
 - a POWERLINK cycle every ``period_s`` of wall time; MN time is ``cycle * period`` (what the
-  feedback's ``time_ns`` and the host watchdog count), so a late cycle never shortens the
-  watchdog;
+  feedback's ``time_ns`` and the host watchdog count); cycles more than CATCH_UP_S late are
+  dropped, not made up in a burst, so a busy machine slows MN time down but never runs it
+  ahead of the PC's keep-alives;
 - ``nodes`` CNs x 12 motors; each motor a first-order plant (``tau_s``): in position mode the
   position follows the setpoint, in velocity mode it integrates the setpoint (units/s), in
   displacement and pwm mode it holds (the model has no spring); disabled motors hold still;
@@ -35,6 +36,7 @@ NMT_OPERATIONAL = 0xFD            # POWERLINK NMT_CS_OPERATIONAL (pl_defs.h ST_O
 ST_ENABLED, ST_SAFE, ST_SATURATED = 0x01, 0x04, 0x08
 I16 = (-2 ** 15, 2 ** 15 - 1)
 I32 = (-2 ** 31, 2 ** 31 - 1)
+CATCH_UP_S = 0.005                # late cycles are made up to this far behind, then dropped
 CURRENT_PER_UNIT = 0.5            # model current (mA-ish) per position unit of error
 
 
@@ -191,8 +193,11 @@ class MNModel:
             delay = nxt - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
-            elif delay < -100 * self.period_s:
-                nxt = time.monotonic()  # far behind (machine busy): resync, do not race
+            elif delay < -max(CATCH_UP_S, 5 * self.period_s):
+                # far behind (the process was not scheduled): drop the missed cycles. Making
+                # them up in a burst would run MN time ahead of the PC's keep-alives and trip
+                # the host watchdog on a busy machine, which the real MN never does.
+                nxt = time.monotonic()
             self.step()
 
     # ---- lifecycle -------------------------------------------------------------------------
