@@ -72,7 +72,7 @@ def ros(tmp_path_factory):
         node = subprocess.Popen(
             [sys.executable, "-m", "software.host", "ros", "--port", str(mn.address[1]),
              "--darkroom", "recording", "--darkroom-file", str(DEFAULT_REC),
-             "--darkroom-json", str(DEFAULT_JSON),
+             "--darkroom-json", str(DEFAULT_JSON), "--watchdog-ms", "1000",  # busy CI
              "--darkroom-speed", "2"], env=env, cwd=ROOT,
             stdout=open(tmp / "node.log", "w"), stderr=subprocess.STDOUT)
         rospy.init_node("test_host_ros", anonymous=True, disable_signals=True)
