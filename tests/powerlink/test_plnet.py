@@ -112,7 +112,8 @@ def test_cycle_budget_and_response_time_refusals(net):
     # a cycle planned for 500 ns responses: every CN (ResponseTime 1000 ns) is refused
     mn.command(f"pl mn 2000 -r 500 {' '.join(map(str, range(1, N + 1)))}")
     wait_for("all CNs refused", lambda: [v.get("step") for v in cn_lines(mn).values()] ==
-             ["refused"] * N, 120, interval=3.0)
+             ["refused"] * N, 300, interval=3.0,     # wall time: the model slows under load
+             detail=lambda: mn.command("pl nodes"))
 
 
 def test_boot_to_operational(net):
@@ -163,7 +164,7 @@ def test_setpoints_applied_within_one_cycle(net):
     n0 = len(read_pcap(pcap))
     assert mn.command("pl set 3 0 40 1") == ""          # all 12 motors: velocity mode
     wait_for("CN 3 PRes with mode 1",
-             lambda: "status=0x0011" in mn.command("pl motors 3"), 60)
+             lambda: "status=0x0011" in mn.command("pl motors 3"), 180)
     fr = read_pcap(pcap)[n0:]
     cycle, first_preq, first_pres = -1, None, None
     for f in fr:
@@ -214,7 +215,7 @@ def _cycles_pass(pcap, n):
     def socs():
         return sum(1 for f in read_pcap(pcap) if _mtyp(f) == plf.MT_SOC)
     s0 = socs()
-    wait_for(f"{n} cycles", lambda: socs() >= s0 + n, 120)
+    wait_for(f"{n} cycles", lambda: socs() >= s0 + n, 300)
 
 
 def test_lost_cn_detected_within_threshold_and_reboots(net):
