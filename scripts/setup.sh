@@ -64,5 +64,19 @@ if [ ! -f "$VENDOR/.uplot-$UPLOT" ]; then
   rm -rf "$tmp"
   touch "$VENDOR/.uplot-$UPLOT"
 fi
+# three.js for the 3D view (ES modules: the core, its module entry and OrbitControls).
+THREE=0.187.0
+if [ ! -f "$VENDOR/.three-$THREE" ]; then
+  echo "[setup] npm: fetching three@$THREE for the dashboard"
+  tmp=$(mktemp -d)
+  (cd "$tmp" && npm pack "three@$THREE" --silent >/dev/null && tar xzf "three-$THREE.tgz") \
+    || { rm -rf "$tmp"; echo "[setup] ERROR: npm could not fetch three@$THREE" >&2; exit 1; }
+  rm -rf "$VENDOR/three"; mkdir -p "$VENDOR/three"
+  cp "$tmp/package/build/three.module.js" "$tmp/package/build/three.core.js" \
+     "$tmp/package/examples/jsm/controls/OrbitControls.js" "$VENDOR/three/"
+  cp "$tmp/package/LICENSE" "$VENDOR/three/LICENSE"
+  rm -rf "$tmp"
+  touch "$VENDOR/.three-$THREE"
+fi
 
 echo "[setup] ok: $("$VENV/bin/python" -c 'import amaranth, litex, migen; print("amaranth", amaranth.__version__)')"

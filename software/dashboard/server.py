@@ -25,7 +25,8 @@ from .state import LiveState, dumps
 __all__ = ["Dashboard", "is_loopback"]
 
 STATIC = Path(__file__).parent / "static"
-VENDOR_FILES = ("vendor/uPlot.iife.min.js", "vendor/uPlot.min.css")
+VENDOR_FILES = ("vendor/uPlot.iife.min.js", "vendor/uPlot.min.css", "vendor/three/three.module.js",
+                "vendor/three/three.core.js", "vendor/three/OrbitControls.js")
 
 
 def is_loopback(host):
@@ -57,7 +58,7 @@ class Dashboard:
         missing = [f for f in VENDOR_FILES if not (STATIC / f).exists()]
         if missing:
             raise DarkRoomError(f"{STATIC}: {', '.join(missing)} missing; run scripts/setup.sh "
-                                f"(it fetches the pinned uPlot from the npm registry)")
+                                f"(it fetches the pinned uPlot and three.js from the npm registry)")
         self.bus, self.source, self.motors = bus, source, motors
         self.host, self.port, self.status_s = host, int(port), status_s
         self.record_dir = Path(record_dir)

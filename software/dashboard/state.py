@@ -130,7 +130,7 @@ class LiveState:
         src = self.source
         st = []
         for s in (src.stations or []) if src else []:
-            st.append({"name": "AB"[s.index], "t": s.t.tolist(), "R": s.R.tolist()})
+            st.append({"name": "AB"[s.index], "index": s.index, "t": s.t.tolist(), "R": s.R.tolist()})
         objs = []
         for o in (src.objects if src else []):
             pose = self._last_pose.get(o.id)
@@ -141,7 +141,8 @@ class LiveState:
             lit = {k: [i for i in range(len(o)) if now - self._lit.get((o.id, i, k), -1e9) < LIT_S]
                    for k in (0, 1)}
             objs.append({"id": o.id, "sensors": pw.tolist(), "lit": lit,
-                         "trail": list(self._trail[o.id]), "position": t.tolist()})
+                         "trail": list(self._trail[o.id]), "position": t.tolist(),
+                         "quaternion": [float(q) for q in pose["quaternion"]]})
         return {"stations": st, "objects": objs}
 
     def _rates_table(self):

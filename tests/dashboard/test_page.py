@@ -1,12 +1,13 @@
 """The dashboard in a real headless Chromium, on a recorded and a simulated source: every panel
 shows real values, the 3D canvas is drawn, a bad object config is an error in the page."""
 import json
+import time
 
 from selenium.webdriver.common.by import By
 
 from software.dashboard.sources import OOTX_IDS, RecordingSource, SimSource
 
-from .conftest import canvas_ink, wait_js
+from .conftest import view3d_pixels, wait_js
 
 
 def _open(browser, dash):
@@ -28,9 +29,13 @@ def _common_panels(browser, tmp_path, name):
                      "/\\d/.test(document.querySelector('#objtable td.pos').textContent)", 20, "pose")
     # angles: one plot per station/axis with data
     wait_js(browser, "document.querySelectorAll('#angleplots .uplot').length >= 2", 20, "angle plots")
-    # 3D view: the stations, rays and sensors are drawn (pixels read back from the canvas)
-    wait_js(browser, "window.dash.scene.objects.length > 0", 20, "scene")
-    assert canvas_ink(browser, "#scene3d") > 500
+    # 3D view (WebGL): stations and sensors drawn (pixels read back from the canvas)
+    wait_js(browser, "window.dash.scene.objects.length > 0 && window.dash.scene.stations.length > 0", 20, "scene")
+    time.sleep(0.5)                       # a status or two drawn with the object in it
+    px = view3d_pixels(browser, tmp_path / f"{name}_view3d.png")
+    assert not px.get("error"), f"no 3D view: {px['error']}"
+    assert px["ink"] > 500 and px["background"] > 0.5, px
+    assert px["counts"]["sensor"] > 0 and max(px["counts"]["station_A"], px["counts"]["station_B"]) > 0, px
     # latency and rate of poses reaching the page
     assert wait_js(browser, "window.dash.poses > 5", 20, "poses in the page")
     browser.save_screenshot(str(tmp_path / f"{name}.png"))

@@ -158,7 +158,7 @@ function onStatus(s) {
     sel.innerHTML = s.estimators.map(e => `<option>${e}</option>`).join("");
   if (document.activeElement !== sel && s.estimator) sel.value = s.estimator;
   dash.scene = s.scene;
-  View3D.draw($("scene3d"), dash.scene);
+  if (window.View3D) View3D.update(dash.scene);   // the module (view3d.js) may load later
   if (s.motors) motorsPanel(s.motors);
   else $("motorerr").textContent = "no motor source (start with --console socket://127.0.0.1:PORT)";
 }
@@ -204,5 +204,4 @@ $("record").addEventListener("click", () => post("/api/record", {}));
 $("step").addEventListener("click", () => post("/api/step", {
   motor: +$("stepmotor").value, target: +$("steptarget").value,
   duration_ms: +$("stepms").value, every_ms: +$("stepevery").value}));
-View3D.attach($("scene3d"), () => View3D.draw($("scene3d"), dash.scene));
 connect();

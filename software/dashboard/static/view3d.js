@@ -1,89 +1,177 @@
-// 3D view on a 2D canvas: a perspective camera orbiting the scene (z up, metres).
-// A 2D canvas instead of WebGL: a handful of points and lines need no GPU, and headless
-// browsers draw it without a software GL stack.
-"use strict";
-const View3D = (() => {
-  let yaw = -0.6, pitch = 0.45, dist = 7, drag = null, last = null;
-  const STATION_COLOURS = ["#4fc3f7", "#ffb74d"];
+// The 3D view on three.js (WebGL; bundled locally by scripts/setup.sh): stations with their
+// optical axis and field of view, rays to the sensors they lit in the last moments, each
+// object's sensors, pose axes and trail, a floor grid. z up and metres, as the tracker.
+// Drawn only when a status message arrives or the camera moves: no animation loop.
+import * as THREE from "three";
+import {OrbitControls} from "/static/vendor/three/OrbitControls.js";
 
-  function basis() {
-    const cy = Math.cos(yaw), sy = Math.sin(yaw), cp = Math.cos(pitch), sp = Math.sin(pitch);
-    const fwd = [-cy * cp, -sy * cp, -sp];                // camera looks along fwd
-    const right = [-sy, cy, 0];
-    const up = [right[1] * fwd[2] - right[2] * fwd[1], right[2] * fwd[0] - right[0] * fwd[2],
-                right[0] * fwd[1] - right[1] * fwd[0]];
-    return {fwd, right, up};
+// Unlit colours, so the tests find them in the read-back pixels as they are written here.
+const COLOURS = {background: "#10161f", grid: "#2a3646", gridCentre: "#3d4f66",
+                 stations: ["#4fc3f7", "#ffb74d"], sensor: "#81c784", trail: "#e0e0e0"};
+const FOV_H = 60, FOV_V = 45;            // lighthouse half-angles [deg], as the calibration panel
+const FRUSTUM_M = 0.35;                  // how far the drawn field of view reaches [m]
+
+function fail(panel, text) {
+  const d = document.createElement("div");
+  d.className = "view3d-error error";
+  d.textContent = "3D view: " + text;
+  panel.replaceChildren(d);
+  window.View3D = {error: d.textContent, update() {}, colours: COLOURS};
+}
+
+function mix(a, b, f) { return new THREE.Color(a).lerp(new THREE.Color(b), f); }
+
+function disposeAll(group) {
+  group.traverse(o => { if (o.geometry) o.geometry.dispose(); });
+  group.clear();
+}
+
+function segments(pairs, material) {
+  const g = new THREE.BufferGeometry();
+  g.setAttribute("position", new THREE.Float32BufferAttribute(pairs.flat(2), 3));
+  return new THREE.LineSegments(g, material);
+}
+
+function stationGroup(s, mats) {
+  const g = new THREE.Group();
+  const R = s.R, t = s.t;
+  // the station's frame: columns of R are its axes in the world; it looks along its -Z
+  g.matrixAutoUpdate = false;
+  g.matrix.set(R[0][0], R[0][1], R[0][2], t[0], R[1][0], R[1][1], R[1][2], t[1],
+               R[2][0], R[2][1], R[2][2], t[2], 0, 0, 0, 1);
+  g.add(new THREE.Mesh(new THREE.BoxGeometry(0.12, 0.12, 0.08), mats.body));
+  const d = FRUSTUM_M, x = d * Math.tan(FOV_H * Math.PI / 180), y = d * Math.tan(FOV_V * Math.PI / 180);
+  const c = [[x, y, -d], [-x, y, -d], [-x, -y, -d], [x, -y, -d]];
+  const pairs = [[[0, 0, 0], [0, 0, -2 * d]]];            // optical axis
+  c.forEach((p, i) => pairs.push([[0, 0, 0], p], [p, c[(i + 1) % 4]]));
+  g.add(segments(pairs, mats.fov));
+  return g;
+}
+
+function init() {
+  const canvas = document.getElementById("scene3d");
+  const panel = canvas.parentElement;
+  let renderer;
+  try {
+    // preserveDrawingBuffer: the tests read the pixels back after the frame was shown
+    renderer = new THREE.WebGLRenderer({canvas, antialias: true, preserveDrawingBuffer: true});
+  } catch (e) {
+    fail(panel, "WebGL is not available in this browser (" + (e.message || e) + ")");
+    return;
+  }
+  renderer.setPixelRatio(1);
+  renderer.setSize(canvas.width, canvas.height, false);
+  renderer.setClearColor(COLOURS.background);
+  canvas.addEventListener("webglcontextlost", ev => { ev.preventDefault(); fail(panel, "the WebGL context was lost"); });
+
+  THREE.Object3D.DEFAULT_UP.set(0, 0, 1);
+  const scene = new THREE.Scene();
+  const camera = new THREE.PerspectiveCamera(50, canvas.width / canvas.height, 0.02, 100);
+  camera.up.set(0, 0, 1);
+  camera.position.set(5, -3, 3);
+  const controls = new OrbitControls(camera, canvas);
+
+  const grid = new THREE.GridHelper(6, 12, COLOURS.gridCentre, COLOURS.grid);
+  grid.rotation.x = Math.PI / 2;           // GridHelper lies in x-z; the floor is x-y
+  scene.add(grid);
+  const fixed = new THREE.Group(), live = new THREE.Group();
+  scene.add(fixed, live);
+
+  const mats = COLOURS.stations.map(c => ({
+    body: new THREE.MeshBasicMaterial({color: c}),
+    fov: new THREE.LineBasicMaterial({color: mix(c, COLOURS.background, 0.35)}),
+    // rays opaque but dimmed: the sensors drawn after them keep their own colour
+    ray: new THREE.LineBasicMaterial({color: mix(c, COLOURS.background, 0.55)})}));
+  const sensorMat = new THREE.PointsMaterial({color: COLOURS.sensor, size: 6, sizeAttenuation: false});
+  const trailMat = new THREE.LineBasicMaterial({color: COLOURS.trail});
+  const axesMat = new THREE.LineBasicMaterial({vertexColors: true});
+  function poseAxes() {                    // the object's frame: x red, y green, z blue, 15 cm
+    const a = segments([[[0, 0, 0], [0.15, 0, 0]], [[0, 0, 0], [0, 0.15, 0]], [[0, 0, 0], [0, 0, 0.15]]], axesMat);
+    const rgb = [[1, 0.3, 0.3], [0.3, 1, 0.3], [0.4, 0.6, 1]];
+    a.geometry.setAttribute("color", new THREE.Float32BufferAttribute(rgb.flatMap(c => [...c, ...c]), 3));
+    return a;
   }
 
-  function projector(canvas, centre) {
-    const {fwd, right, up} = basis();
-    const eye = centre.map((c, i) => c - fwd[i] * dist);
-    const f = canvas.height * 1.2;
-    return p => {
-      const d = [p[0] - eye[0], p[1] - eye[1], p[2] - eye[2]];
-      const z = d[0] * fwd[0] + d[1] * fwd[1] + d[2] * fwd[2];
-      if (z < 0.05) return null;
-      const x = d[0] * right[0] + d[1] * right[1] + d[2] * right[2];
-      const y = d[0] * up[0] + d[1] * up[1] + d[2] * up[2];
-      return [canvas.width / 2 + f * x / z, canvas.height / 2 - f * y / z];
-    };
-  }
+  const labels = document.createElement("div");
+  labels.className = "view3d-labels";
+  panel.style.position = "relative";
+  panel.append(labels);
+  let labelAt = [];                        // [element, world position]
 
-  function line(ctx, P, a, b, colour, width) {
-    const pa = P(a), pb = P(b);
-    if (!pa || !pb) return;
-    ctx.strokeStyle = colour; ctx.lineWidth = width || 1;
-    ctx.beginPath(); ctx.moveTo(pa[0], pa[1]); ctx.lineTo(pb[0], pb[1]); ctx.stroke();
-  }
+  let stationKey = null, fitted = 0;
 
-  function dot(ctx, P, p, colour, r) {
-    const q = P(p);
-    if (!q) return;
-    ctx.fillStyle = colour; ctx.beginPath(); ctx.arc(q[0], q[1], r, 0, 2 * Math.PI); ctx.fill();
-  }
-
-  function draw(canvas, scene) {
-    const ctx = canvas.getContext("2d");
-    ctx.fillStyle = "#10161f"; ctx.fillRect(0, 0, canvas.width, canvas.height);
-    const pts = scene.stations.map(s => s.t).concat(scene.objects.map(o => o.position));
-    const centre = pts.length ? [0, 1, 2].map(i => pts.reduce((a, p) => a + p[i], 0) / pts.length)
-                              : [0, 0, 0];
-    const P = projector(canvas, centre);
-    for (let k = -3; k <= 3; k++) {        // a 1 m grid on the floor
-      line(ctx, P, [k, -3 + centre[1], 0], [k, 3 + centre[1], 0], "#2a3646");
-      line(ctx, P, [-3, k + centre[1], 0], [3, k + centre[1], 0], "#2a3646");
+  function render() {
+    renderer.render(scene, camera);
+    const v = new THREE.Vector3();
+    for (const [el, p] of labelAt) {
+      v.set(p[0], p[1], p[2]).project(camera);
+      el.style.display = v.z < 1 ? "" : "none";
+      el.style.left = (canvas.offsetLeft + (v.x + 1) / 2 * canvas.clientWidth + 6) + "px";
+      el.style.top = (canvas.offsetTop + (1 - v.y) / 2 * canvas.clientHeight - 16) + "px";
     }
-    scene.stations.forEach((s, i) => {
-      const col = STATION_COLOURS[i % 2], R = s.R;
-      const ax = [-R[0][2] * 0.4, -R[1][2] * 0.4, -R[2][2] * 0.4];   // optical axis: -Z
-      line(ctx, P, s.t, [s.t[0] + ax[0], s.t[1] + ax[1], s.t[2] + ax[2]], col, 2);
-      dot(ctx, P, s.t, col, 6);
-      const q = P(s.t);
-      if (q) { ctx.fillStyle = col; ctx.font = "12px sans-serif"; ctx.fillText(s.name, q[0] + 8, q[1] - 8); }
-    });
-    scene.objects.forEach(o => {
-      scene.stations.forEach((s, k) => {
-        const idx = k === 0 ? o.lit["0"] || o.lit[0] : o.lit["1"] || o.lit[1];
-        (idx || []).forEach(i => line(ctx, P, s.t, o.sensors[i], STATION_COLOURS[k] + "55"));
-      });
-      for (let i = 1; i < o.trail.length; i++) line(ctx, P, o.trail[i - 1], o.trail[i], "#e0e0e0", 2);
-      o.sensors.forEach(p => dot(ctx, P, p, "#81c784", 2.5));
-      const q = P(o.position);
-      if (q) { ctx.fillStyle = "#fff"; ctx.fillText(o.id, q[0] + 8, q[1] + 14); }
-    });
   }
 
-  function attach(canvas, redraw) {
-    canvas.addEventListener("mousedown", e => { drag = [e.clientX, e.clientY]; last = [yaw, pitch]; });
-    window.addEventListener("mouseup", () => { drag = null; });
-    window.addEventListener("mousemove", e => {
-      if (!drag) return;
-      yaw = last[0] - (e.clientX - drag[0]) * 0.01;
-      pitch = Math.max(-1.4, Math.min(1.4, last[1] + (e.clientY - drag[1]) * 0.01));
-      redraw();
-    });
-    canvas.addEventListener("wheel", e => { dist = Math.max(1, dist * (e.deltaY > 0 ? 1.1 : 0.9)); redraw(); e.preventDefault(); });
+  function label(text, p, colour) {
+    const el = document.createElement("span");
+    el.textContent = text; el.style.color = colour;
+    labels.append(el);
+    labelAt.push([el, p]);
   }
 
-  return {draw, attach};
-})();
+  function fit(sc) {
+    // aim at the middle of what is there, once per new set of things (orbiting is kept after)
+    const pts = sc.stations.map(s => s.t).concat(sc.objects.map(o => o.position));
+    const n = sc.stations.length * 10 + sc.objects.length;
+    if (!pts.length || n === fitted) return;
+    fitted = n;
+    const c = [0, 1, 2].map(i => pts.reduce((a, p) => a + p[i], 0) / pts.length);
+    const ext = Math.max(1, ...pts.map(p => Math.hypot(p[0] - c[0], p[1] - c[1], p[2] - c[2])));
+    const yaw = -0.6, pitch = 0.45, d = 2.6 * ext;
+    controls.target.set(c[0], c[1], c[2]);
+    camera.position.set(c[0] + d * Math.cos(yaw) * Math.cos(pitch),
+                        c[1] + d * Math.sin(yaw) * Math.cos(pitch), c[2] + d * Math.sin(pitch));
+    controls.update();
+  }
+
+  function update(sc) {
+    if (!sc) return;
+    const key = JSON.stringify(sc.stations);
+    if (key !== stationKey) {              // stations move rarely (located, relocated)
+      stationKey = key;
+      disposeAll(fixed);
+      sc.stations.forEach(s => fixed.add(stationGroup(s, mats[s.index % 2])));
+    }
+    disposeAll(live);
+    labels.replaceChildren();
+    labelAt = [];
+    sc.stations.forEach(s => label(s.name, s.t, COLOURS.stations[s.index % 2]));
+    for (const o of sc.objects) {
+      for (const s of sc.stations) {
+        const lit = o.lit[String(s.index)] || [];
+        if (lit.length) live.add(segments(lit.map(i => [s.t, o.sensors[i]]), mats[s.index % 2].ray));
+      }
+      if (o.trail.length > 1) {
+        const g = new THREE.BufferGeometry().setFromPoints(o.trail.map(p => new THREE.Vector3(...p)));
+        live.add(new THREE.Line(g, trailMat));
+      }
+      const axes = poseAxes();
+      axes.position.set(...o.position);
+      if (o.quaternion) axes.quaternion.set(o.quaternion[1], o.quaternion[2], o.quaternion[3], o.quaternion[0]);
+      live.add(axes);
+      const pg = new THREE.BufferGeometry();
+      pg.setAttribute("position", new THREE.Float32BufferAttribute(o.sensors.flat(), 3));
+      const pts = new THREE.Points(pg, sensorMat);
+      pts.renderOrder = 1;                 // over the rays that end on them
+      live.add(pts);
+      label(o.id, o.position, "#ffffff");
+    }
+    fit(sc);
+    render();
+  }
+
+  controls.addEventListener("change", render);
+  window.View3D = {update, error: null, colours: COLOURS};
+  update(window.dash && window.dash.scene);
+}
+
+init();
