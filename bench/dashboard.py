@@ -41,7 +41,7 @@ def main():
     src.start()
     opts = webdriver.ChromeOptions()
     opts.binary_location = shutil.which("chromium")
-    for o in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage",
+    for o in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--disable-gpu",
               "--use-angle=swiftshader", "--enable-unsafe-swiftshader"):   # the 3D view's WebGL
         opts.add_argument(o)
     drv = webdriver.Chrome(service=Service(shutil.which("chromedriver")), options=opts)

@@ -82,20 +82,31 @@ class Source:
             self.tracker.estimator = name
 
     def load_objects(self, objs, path):
-        """Objects loaded from an uploaded config; returns a message for the page."""
+        """Objects loaded from an uploaded config; returns a message for the page. An object
+        with a known id gets the file's sensor positions (same count, same wiring); a new id
+        is added where the source can light it (:meth:`add_objects`)."""
         known = {o.id: o for o in self.objects}
         for o in objs:
             if o.id in known and len(known[o.id]) != len(o):
                 raise DarkRoomError(f"{path}: object {o.id!r} has {len(o)} sensors, the source's "
                                     f"has {len(known[o.id])}")
         same = [o for o in objs if o.id in known]
-        if not same:
-            raise DarkRoomError(f"{path}: no object of this source ({', '.join(known)}) in the file "
-                                f"(it has {', '.join(o.id for o in objs)})")
+        new = [o for o in objs if o.id not in known]
+        if new:      # checked before anything changes: a refused file changes nothing
+            self.add_objects(new, path)
         for o in same:   # new sensor positions (e.g. a self-calibrated config), same wiring
             known[o.id].points[:] = o.points
             known[o.id].normals[:] = o.normals
-        return f"{path}: sensor positions of {', '.join(o.id for o in same)} now from this file"
+        parts = [f"sensor positions of {', '.join(o.id for o in same)} now from this file"] if same else []
+        if new:
+            parts.append(f"added {', '.join(o.id for o in new)}")
+        return f"{path}: " + "; ".join(parts)
+
+    def add_objects(self, objs, path):
+        """Track new objects (a source without their light refuses: nothing would reach them)."""
+        raise DarkRoomError(f"{path}: no object of this source ({', '.join(o.id for o in self.objects)}) "
+                            f"in the file (it has {', '.join(o.id for o in objs)}); only the simulator "
+                            f"source can add objects")
 
     # -- life cycle
     def start(self):
@@ -240,13 +251,31 @@ class SimSource(Source):
         for s, i in zip(self.stations, OOTX_IDS):
             s.ootx_id = i
         self.traj = scenarios.wander() if motion == "wander" else scenarios.circle(0.3)
+        self._trajs = {o.id: self.traj for o in self.objects}
+        self._added = threading.Event()     # objects added: the run loop rebuilds sim + tracker
         self.noise, self.seed = noise_rad, seed
         self.name = f"simulator ({motion})"
         self._ootx = {}
         self._lock = threading.Lock()
 
     def truth(self, oid, t):
-        return self.traj(t)
+        return self._trajs[oid](t) if oid in self._trajs else None
+
+    ADD_OFFSET_M = 0.35      # each added object runs the trajectory this much further along y
+
+    def add_objects(self, objs, path):
+        ids = [o.id for o in objs]
+        if len(set(ids)) != len(ids):
+            raise DarkRoomError(f"{path}: object ids repeat ({', '.join(ids)})")
+        for o in objs:
+            why = why_not(self.estimator, o.points, len(self.stations))
+            if why:
+                raise DarkRoomError(f"{path}: object {o.id!r}: {why}")
+        for o in objs:
+            shift = np.array([0.0, self.ADD_OFFSET_M * len(self._trajs), 0.0])
+            self._trajs[o.id] = lambda t, f=self.traj, d=shift: (f(t)[0], f(t)[1] + d)
+            self.objects.append(o)
+        self._added.set()
 
     def _ootx_streams(self):
         from software.darkroom.ootx import OotxDecoder, build_payload, frame_bits
@@ -291,14 +320,18 @@ class SimSource(Source):
 
     def run(self):
         from software.darkroom.sim import SLOT_S, Simulator, hits_to_samples
-        sim = Simulator(self.stations, self.objects, {o.id: self.traj for o in self.objects},
-                        noise_rad=self.noise, seed=self.seed)
-        self.tracker = Tracker(self.objects, self.stations, estimator=self.estimator, bus=self.bus)
         streams = self._ootx_streams()
         self.state = "simulating"
         w0, k = time.monotonic(), 0
         cycle = 4 * SLOT_S
+        self._added.set()
         while not self._stop.is_set():
+            if self._added.is_set():   # start, or an uploaded object: light and track them all
+                self._added.clear()
+                objs = list(self.objects)
+                sim = Simulator(self.stations, objs, {o.id: self._trajs[o.id] for o in objs},
+                                noise_rad=self.noise, seed=self.seed + k)
+                self.tracker = Tracker(objs, self.stations, estimator=self.estimator, bus=self.bus)
             t0 = k * cycle
             lag = t0 - (time.monotonic() - w0)
             if lag > 0:

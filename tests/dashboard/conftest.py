@@ -18,8 +18,11 @@ def _need(what, found):
 
 
 # WebGL (the 3D view) in headless Chromium without a GPU: ANGLE on SwiftShader's Vulkan
-# (/usr/lib/chromium/libvk_swiftshader.so, part of Debian's chromium package).
-WEBGL_FLAGS = ("--use-angle=swiftshader", "--enable-unsafe-swiftshader")
+# (/usr/lib/chromium/libvk_swiftshader.so, part of Debian's chromium package). --disable-gpu
+# keeps the page's compositing in software: without it SwiftShader composites the whole
+# window too (~0.55 of a core here, and the page fell seconds behind on a loaded machine);
+# WebGL still gets SwiftShader.
+WEBGL_FLAGS = ("--disable-gpu", "--use-angle=swiftshader", "--enable-unsafe-swiftshader")
 
 
 def start_chromium(extra=WEBGL_FLAGS):
