@@ -35,7 +35,7 @@ def _common_panels(browser, tmp_path, name):
     px = view3d_pixels(browser, tmp_path / f"{name}_view3d.png")
     assert not px.get("error"), f"no 3D view: {px['error']}"
     assert px["ink"] > 500 and px["background"] > 0.5, px
-    assert px["counts"]["sensor"] > 0 and max(px["counts"]["station_A"], px["counts"]["station_B"]) > 0, px
+    assert min(px["counts"].values()) > 0, px      # both stations and the sensors
     # latency and rate of poses reaching the page
     assert wait_js(browser, "window.dash.poses > 5", 20, "poses in the page")
     browser.save_screenshot(str(tmp_path / f"{name}.png"))

@@ -126,7 +126,7 @@ function init() {
     fitted = n;
     const c = [0, 1, 2].map(i => pts.reduce((a, p) => a + p[i], 0) / pts.length);
     const ext = Math.max(1, ...pts.map(p => Math.hypot(p[0] - c[0], p[1] - c[1], p[2] - c[2])));
-    const yaw = -0.6, pitch = 0.45, d = 2.6 * ext;
+    const yaw = -1.9, pitch = 0.5, d = 2.4 * ext;   // from behind and above the stations
     controls.target.set(c[0], c[1], c[2]);
     camera.position.set(c[0] + d * Math.cos(yaw) * Math.cos(pitch),
                         c[1] + d * Math.sin(yaw) * Math.cos(pitch), c[2] + d * Math.sin(pitch));
