@@ -264,10 +264,7 @@ class SimSource(Source):
     ADD_OFFSET_M = 0.35      # each added object runs the trajectory this much further along y
 
     def add_objects(self, objs, path):
-        ids = [o.id for o in objs]
-        if len(set(ids)) != len(ids):
-            raise DarkRoomError(f"{path}: object ids repeat ({', '.join(ids)})")
-        for o in objs:
+        for o in objs:            # (repeated ids: load_objects refused the file already)
             why = why_not(self.estimator, o.points, len(self.stations))
             if why:
                 raise DarkRoomError(f"{path}: object {o.id!r}: {why}")
