@@ -50,7 +50,7 @@ from targets import plnet  # noqa: E402
 BUILD = os.path.join(ROOT, "build", "plnet-bench")
 PORT = 2480
 SMOKE_BUILD = os.path.join(ROOT, "build", "plnet-test")   # tests/powerlink/test_plnet.py
-SMOKE_PORT = 2460
+SMOKE_PORT = int(os.environ.get("ROBOY_PLNET_TEST_PORT", "2460"))   # as test_plnet.py
 N = 5
 CYCLES = 40
 CMD_TIMEOUT_S = 180     # console replies: the simulated UART is cycle-accurate (115200 baud),

@@ -25,7 +25,8 @@ BUILD = os.path.join(REPO, "build", "plnet-test")
 N = 5
 CYCLE_US = 400
 CYCLE_CLK = CYCLE_US * 50
-PORT = 2460
+# consoles 127.0.0.1:PORT (MN) .. PORT+5; another checkout testing beside this one needs its own
+PORT = int(os.environ.get("ROBOY_PLNET_TEST_PORT", "2460"))
 HUB_DELAY = 23                  # clocks, targets.plnet.HUB_DELAY
 IFG = 48                        # clocks (96 bit times)
 MN_SRC = 240
