@@ -286,9 +286,9 @@ static int cmd_pl(int argc, char **argv)
 		return 0;
 	}
 	if (!strcmp(sub, "nodes"))
-		return need_mn() || nodes();
+		return need_mn() ? SHELL_REPORTED : nodes();
 	if (!strcmp(sub, "stats"))
-		return need_mn() || stats();
+		return need_mn() ? SHELL_REPORTED : stats();
 	if (!strcmp(sub, "sdo"))
 		return cmd_sdo(argc, argv);
 	if (!strcmp(sub, "drop")) {

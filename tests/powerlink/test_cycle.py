@@ -34,6 +34,7 @@ def test_boot_to_operational(plnet):
     # every refusal is said once: no second "error: pl failed" from the shell
     assert "error: pl failed" not in out, out
     assert mn.cmd("pl set 1 1 100") == "error: not running as MN (use 'pl mn ...')\n"
+    assert mn.cmd("pl stats") == "error: not running as MN (use 'pl mn ...')\n"
     assert mn.cmd("pl mn 400 -m 5 1") == "error: bad MTU '5' (bytes, 300..1500)\n"
     assert mn.cmd("pl bogus") == "error: unknown 'pl bogus'\n"
     assert "role: none" in mn.cmd("pl status")
