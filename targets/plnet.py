@@ -13,6 +13,10 @@ Layout (all RMII at 50 MHz, as on the DE10-Nano's GPIO header)::
       |                 id from strap pins, the same firmware image)
       `-- tap port (never transmits) -> ``pcaptap`` sim module -> capture.pcap (ns timestamps)
 
+    MN host port (soc/hostport.py: LiteEth UDP/IP, Etherbone, the motor service's mailbox):
+    pads ``eth`` -> LiteX's ``ethernet`` sim module (a TAP) when run(host_tap=...) asks
+    for it, inside a network namespace; without it the pads are idle (no frame ever comes).
+
 The CN SoC is a separate LiteX build (its own CSR map and firmware); its Amaranth cores carry
 a ``cn_`` module prefix so they cannot clash with the MN's.
 """
@@ -26,6 +30,7 @@ from litex.build.generic_platform import Pins, Subsignal
 from litex.build.io import CRG
 from litex.build.sim import SimPlatform
 from litex.build.sim.config import SimConfig
+from liteeth.phy.model import LiteEthPHYModel
 from litex.soc.integration.builder import Builder
 from migen import Instance, Record
 
@@ -33,6 +38,7 @@ import soc  # noqa: F401  (PATH setup)
 from cores.myocontrol import regmap as myo_regmap
 from cores.powerlink.hub import Hub
 from soc.base import SYS_CLK_HZ, RoboySoC, add_firmware
+from soc.hostport import SIM_PC_IP, add_host_port
 from soc.powerlink import MN_SLOTS, RMII_LINK, add_cn, add_mn, add_node_strap
 from soc.quiet import build_log
 from targets.sim import SIM_MODULES, add_virtual_myocontrol, compile_model
@@ -103,6 +109,10 @@ class NetSoC(RoboySoC):
         io = [("sys_clk", 0, Pins(1)), ("sys_rst", 0, Pins(1))]
         io += [_serial(k) for k in range(n_cns + 1)]
         io += [("pltap", 0, Subsignal("crs_dv", Pins(1)), Subsignal("rxd", Pins(2)))]
+        # the host port as a byte stream to LiteX's ethernet sim module (TAP); "eth" is the
+        # pad name that module looks for
+        io += [("eth", 0, *[Subsignal(f"{d}_{s}", Pins(8 if s == "data" else 1))
+                                for d in ("source", "sink") for s in ("valid", "ready", "data")])]
         platform = _Platform("SIM", io)
         self.crg = CRG(platform.request("sys_clk"))
         RoboySoC.__init__(self, platform, out_dir, ident="Roboy POWERLINK MN (plnet)",
@@ -131,6 +141,7 @@ class NetSoC(RoboySoC):
                 o_serial_source_data=ser.source_data,
                 i_serial_sink_valid=ser.sink_valid, o_serial_sink_ready=ser.sink_ready,
                 i_serial_sink_data=ser.sink_data)
+        add_host_port(self, LiteEthPHYModel(platform.request("eth")), sim=True)
         tap = platform.request("pltap")
         self.comb += [links[-1].tx_en.eq(0), tap.crs_dv.eq(links[-1].crs_dv),
                       tap.rxd.eq(links[-1].rx_data)]
@@ -138,8 +149,12 @@ class NetSoC(RoboySoC):
             platform.add_source(src)
 
 
-def _sim_config(n_cns, port, max_cycles, pcap):
+def _sim_config(n_cns, port, max_cycles, pcap, host_tap=None, host_ip=SIM_PC_IP):
     cfg = SimConfig()
+    if host_tap:
+        # LiteX's module creates (or opens) the TAP and gives it host_ip: root, so only in a
+        # network namespace the caller made (NETWORK RULE, sim/powerlink/netns.py)
+        cfg.add_module("ethernet", "eth", args={"interface": host_tap, "ip": host_ip})
     cfg.add_clocker("sys_clk", freq_hz=SYS_CLK_HZ)
     for k in range(n_cns + 1):
         cfg.add_module("uart_tcp", ("serial", k), args={"port": str(port + k)})
@@ -203,9 +218,14 @@ def build(out_dir, n_cns=5, assist=True, port=2400, max_cycles=0, log=print, ver
     return net
 
 
-def run(out_dir, port=2400, max_cycles=0, pcap="capture.pcap", **popen):
+def run(out_dir, port=2400, max_cycles=0, pcap="capture.pcap", netns=None, host_tap=None,
+        host_ip=SIM_PC_IP, **popen):
     """Start the model of a previous build (no network device is used: everything is inside
-    the model; consoles on 127.0.0.1:port (MN) and port+k (CN k)). Returns the Popen."""
+    the model; consoles on 127.0.0.1:port (MN) and port+k (CN k)). Returns the Popen.
+    ``netns``: run it in that network namespace (ip netns exec); ``host_tap``: the MN's host
+    port on that TAP (address ``host_ip``), which needs ``netns``."""
+    if host_tap and not netns:
+        raise ValueError("plnet.run: host_tap needs netns (TAPs only inside a namespace)")
     out_dir = os.path.abspath(out_dir)
     gw = os.path.join(out_dir, "gateware")
     vsim = os.path.join(gw, "obj_dir", "Vsim")
@@ -214,5 +234,6 @@ def run(out_dir, port=2400, max_cycles=0, pcap="capture.pcap", **popen):
     with open(os.path.join(out_dir, "roboy_build.json")) as f:
         n_cns = json.load(f)["n_cns"]
     with open(os.path.join(gw, "sim_config.js"), "w") as f:
-        f.write(_sim_config(n_cns, port, max_cycles, pcap).get_json())
-    return subprocess.Popen([vsim], cwd=gw, **popen)
+        f.write(_sim_config(n_cns, port, max_cycles, pcap, host_tap, host_ip).get_json())
+    cmd = (["ip", "netns", "exec", netns] if netns else []) + [vsim]
+    return subprocess.Popen(cmd, cwd=gw, **popen)

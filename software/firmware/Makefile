@@ -45,6 +45,13 @@ $(OD_DOCS_DIR)/objects.md: $(OD_SRC)
 
 od.o: od_table.h
 
+# The host port's datagrams: one definition (software/host/protocol.py) -> host_proto.h
+HOST_PROTO := $(FIRMWARE_DIRECTORY)/../host/protocol.py
+host_proto.h: $(HOST_PROTO)
+	$(PYTHON) $(HOST_PROTO) c $@
+
+pl_host.o pl_cmd.o pl.o: host_proto.h
+
 %.bin: %.elf
 	$(OBJCOPY) -O binary $< $@
 
@@ -71,6 +78,6 @@ VPATH = $(FIRMWARE_DIRECTORY):$(CPU_DIRECTORY)
 	$(assemble)
 
 clean:
-	$(RM) $(OBJECTS) *.d regtable.h od_table.h firmware.elf firmware.bin firmware.elf.map
+	$(RM) $(OBJECTS) *.d regtable.h od_table.h host_proto.h firmware.elf firmware.bin firmware.elf.map
 
 .PHONY: all clean

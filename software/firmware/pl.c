@@ -9,6 +9,7 @@
 
 #include "pl.h"
 #include "pl_eth.h"
+#include "pl_host.h"
 #include "sys.h"
 
 struct pl_node pl;
@@ -149,6 +150,10 @@ void pl_poll(void)
 		cn_tick();
 	else
 		mn_tick();
+#ifdef CSR_HOSTPORT_BASE
+	if (pl.role == PL_ROLE_MN)
+		host_poll();          /* the host port's motor service (pl_host.c) */
+#endif
 }
 #else
 #include "pl.h"

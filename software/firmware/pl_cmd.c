@@ -10,6 +10,7 @@
 #include "pl.h"
 #include "pl_cdc.h"
 #include "pl_eth.h"
+#include "pl_host.h"
 #include "pl_mn.h"
 #include "shell.h"
 #include "sys.h"
@@ -291,6 +292,10 @@ static int cmd_pl(int argc, char **argv)
 		return need_mn() || stats();
 	if (!strcmp(sub, "sdo"))
 		return cmd_sdo(argc, argv);
+#ifdef CSR_HOSTPORT_BASE
+	if (!strcmp(sub, "host"))
+		return need_mn() || host_show();  /* the host port's motor service (pl_host.c) */
+#endif
 	if (!strcmp(sub, "drop")) {
 		if (argc != 4 || strcmp(argv[2], "sdo") || shell_parse_u32(argv[3], &a)) {
 			printf("usage: pl drop sdo <n>   (drop the next n received SDO frames)\n");
@@ -444,5 +449,5 @@ static int cmd_pl(int argc, char **argv)
 	return 1;
 }
 SHELL_COMMAND(pl, "POWERLINK: status|node <id>|mn <cycle-us> <cns..>|stop|nodes|stats|log|"
-	      "set|preq|motors|sdo|drop|late|fault|od|pdo|cdc", cmd_pl);
+	      "set|preq|motors|sdo|drop|late|fault|od|pdo|cdc|host", cmd_pl);
 #endif

@@ -16,13 +16,13 @@ import pytest
 
 from cores.powerlink import frames as plf
 from cores.powerlink.pcap import read_pcap
-from soc.base import REPO
 from soc.console import Console
+from tests import plnet_model
 
 from .conftest import cn_line, cn_lines, kv, wait_for
 
-BUILD = os.path.join(REPO, "build", "plnet-test")
-N = 5
+BUILD = plnet_model.BUILD
+N = plnet_model.N
 CYCLE_US = 400
 CYCLE_CLK = CYCLE_US * 50
 PORT = 2460
@@ -48,7 +48,7 @@ class _Console(Console):
 def net():
     from targets import plnet
     assert plnet.HUB_DELAY == HUB_DELAY
-    plnet.build(BUILD, n_cns=N, port=PORT)
+    plnet_model.build(PORT)         # shared with tests/host/test_mnport.py: one compile
     log = open(os.path.join(BUILD, "vsim.log"), "w")
     proc = plnet.run(BUILD, port=PORT, stdout=log, stderr=subprocess.STDOUT)
     try:

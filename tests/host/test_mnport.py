@@ -1,0 +1,263 @@
+"""The MN's host port in the plnet model (the same build as tests/powerlink/test_plnet.py,
+tests/plnet_model.py): the model runs inside a network namespace this module creates, the
+host port on a TAP there (LiteX's ethernet sim module, address SIM_PC_IP for the "PC"), the
+"PC" is a UDP socket opened inside the namespace (ns_socket). NETWORK RULE: nothing touches
+the machine's own namespace.
+
+Speed: ~25 k clocks per wall second, so one 400 us POWERLINK cycle is ~0.8 s and 1 ms of MN
+time ~2 s; watchdog times below are short in MN time for that reason. Frame-level facts are
+asserted in the hub's capture (clock-exact), not through the slow console.
+"""
+import os
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from cores.powerlink import frames as plf
+from cores.powerlink.pcap import read_pcap
+from sim.powerlink.netns import NsConsole, PlNet, ns_socket
+from soc.hostport import MN_HOST_IP, SIM_PC_IP
+from software.host import protocol as P
+from tests import plnet_model
+from tests.powerlink.conftest import cn_lines, kv, wait_for
+
+PORT = 2480                    # consoles inside the namespace: MN, CN k on PORT + k
+CNS = (1, 2)                   # booted by the MN (two: a shorter boot; 3..5 stay idle)
+CYCLE_US = 400
+TAP = "hosttap0"
+PWM = 4000                     # MyoControl PWM units
+
+
+class _Console(NsConsole):
+    def command(self, line, timeout=60.0):      # ~75 console characters per wall second
+        return super().command(line, timeout)
+
+    cmd = command
+
+
+@pytest.fixture(scope="module")
+def mn():
+    if os.geteuid() != 0:
+        pytest.skip("the host port test needs root (network namespace, TAP)")
+    build = plnet_model.build()
+    work = os.path.join(os.path.dirname(build), "mnport-test")
+    with PlNet(build, work, 0) as net:
+        log = open(os.path.join(work, "vsim.log"), "w")
+        proc = __import__("targets.plnet", fromlist=["run"]).run(
+            build, port=PORT, pcap=os.path.join(work, "capture.pcap"), netns=net.ns,
+            host_tap=TAP, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        try:
+            con = _Console(net.ns, PORT, timeout=60)
+            # the banner's prompt, with no input before it: a newline sent while the model
+            # boots (Console.wait_prompt) was seen to leave its console dead for good
+            con.read_until_prompt(120)
+            sock = ns_socket(net.ns, socket.AF_INET, socket.SOCK_DGRAM, bind=("0.0.0.0", 0))
+            sock.settimeout(0.2)
+            yield net, con, sock, os.path.join(work, "capture.pcap"), build
+        finally:
+            os.killpg(proc.pid, 9)
+            proc.wait()
+            log.close()
+
+
+def _send(sock, data):
+    sock.sendto(data, (MN_HOST_IP, P.COMMAND_PORT))
+
+
+def _drain(sock):
+    while True:
+        try:
+            sock.recv(2048)
+        except socket.timeout:
+            return
+
+
+def _feedback(sock, until, timeout=60.0, what="feedback"):
+    """Feedback datagrams until one satisfies ``until`` (returns it)."""
+    deadline = time.time() + timeout
+    last = None
+    while time.time() < deadline:
+        try:
+            data = sock.recv(2048)
+        except socket.timeout:
+            continue
+        last = P.parse_feedback(data)
+        if until(last):
+            return last
+    pytest.fail(f"no {what} in {timeout} s; last: {last}")
+
+
+def _cycles(sock, n=2):
+    """Waits for n more feedback datagrams: the MN firmware has passed its loop since (a
+    wall-clock pause would depend on the machine's load)."""
+    _drain(sock)
+    for _ in range(n):
+        _feedback(sock, lambda f: True)
+
+
+def _motor(fb, node, m):
+    return next(n for n in fb.nodes if n.node == node).motors[m]
+
+
+def _preqs(pcap, node, n0=0):
+    """(setpoint, mode) of motor records of every PReq to ``node`` in the capture from n0."""
+    out = []
+    for f in read_pcap(pcap)[n0:]:
+        if f.data[14] == plf.MT_PREQ and f.data[15] == node:
+            out.append(plf.unpack_setpoints(f.data[24:24 + plf.PREQ_PAYLOAD]))
+    return out
+
+
+def test_etherbone_lists_the_registers(mn):
+    """LiteX's own tools over the host port: litex_server --udp and litex_cli --regs."""
+    net, con, sock, pcap, build = mn
+    bindir = os.path.dirname(sys.executable)          # the venv's LiteX tools
+    srv = subprocess.Popen(["ip", "netns", "exec", net.ns, os.path.join(bindir, "litex_server"),
+                            "--udp", "--udp-ip", MN_HOST_IP, "--udp-port",
+                            str(P.ETHERBONE_PORT)],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    cli = ["ip", "netns", "exec", net.ns, os.path.join(bindir, "litex_cli"), "--csr-csv",
+           os.path.join(build, "csr.csv")]
+    try:
+        for _ in range(20):                 # the server listens after a moment
+            time.sleep(1)
+            r = subprocess.run(cli + ["--ident"], capture_output=True, text=True, timeout=120)
+            if r.returncode == 0:
+                break
+        assert "Roboy POWERLINK MN (plnet)" in r.stdout, r.stdout + r.stderr
+        r = subprocess.run(cli + ["--regs"], capture_output=True, text=True, timeout=300)
+        regs = {ln.split()[-1]: int(ln.split()[2], 16) for ln in r.stdout.splitlines()
+                if ln.startswith("0x")}
+        with open(os.path.join(build, "csr.csv")) as f:
+            names = {ln.split(",")[1] for ln in f if ln.startswith("csr_register,")}
+        assert names <= set(regs), sorted(names - set(regs))[:10]
+        assert regs["ctrl_scratch"] == 0x12345678       # LiteX's reset value: a real read
+    finally:
+        srv.kill()
+        srv.wait()
+
+
+def test_network_up(mn):
+    net, con, sock, pcap, build = mn
+    con.command(f"pl mn {CYCLE_US} -r 1000 {' '.join(map(str, CNS))}")
+    wait_for("CNs OPERATIONAL", lambda: [v.get("state") for v in cn_lines(con).values()]
+             == ["OPERATIONAL"] * len(CNS), 600, interval=3.0)
+
+
+def test_command_moves_a_motor(mn):
+    """A command sets CN 1's motor 3 to PWM 4000 (MyoControl's PWM mode: no controller gains
+    needed; the virtual board turns ~150 ticks/ms): the next PReqs carry it, the feedback
+    acknowledges the seq, shows the setpoint sent and the motor's position moving."""
+    net, con, sock, pcap, build = mn
+    _send(sock, P.pack_command(P.Command(1, (P.Entry(1, 3, 3, PWM),), 1, 10000)))
+    fb = _feedback(sock, lambda f: f.seq_ack == 1 and _motor(f, 1, 3).setpoint == PWM)
+    assert fb.parts == 1 and fb.part == 0 and [n.node for n in fb.nodes] == list(CNS)
+    assert all(n.nmt == 0xFD and len(n.motors) == P.MOTORS for n in fb.nodes)
+    assert not fb.flags & P.FB_SAFE
+    # the MyoControl board follows: mode 3 in the PRes status, the position moves
+    fb = _feedback(sock, lambda f: (_motor(f, 1, 3).status >> 4) & 3 == 3, what="mode 3")
+    p0 = _motor(fb, 1, 3).position
+    fb = _feedback(sock, lambda f: _motor(f, 1, 3).position != p0, what="position moving")
+    # the capture: the PReqs to CN 1 carry (PWM, mode 3) for motor 3, the other motors 0
+    sp = _preqs(pcap, 1)
+    assert sp and sp[-1][3] == (PWM, 3) and sp[-1][0] == (0, 0), sp[-1]
+    # time and cycle count advance with the MN's cycle
+    f1 = _feedback(sock, lambda f: True)
+    f2 = _feedback(sock, lambda f: f.cycle > f1.cycle)
+    assert (f2.time_ns - f1.time_ns) == (f2.cycle - f1.cycle) * CYCLE_US * 1000
+
+
+def test_bad_datagrams_are_counted_and_harmless(mn):
+    """One datagram for every reject reason (and one the gateware drops as too long): each
+    counted under its reason, none moves a setpoint."""
+    net, con, sock, pcap, build = mn
+    before = kv(con.command("pl host"))
+    seq = int(before["seq"])
+    good = P.pack_command(P.Command(seq + 1, (P.Entry(1, 3, 1, 999),), 1, 10000))
+    hdr = bytearray(good[:16])
+
+    def cmd(**kw):
+        d = bytearray(good)
+        for off, val in kw.values():
+            d[off] = val
+        return bytes(d)
+    bad = {
+        "short": good[:15],
+        "magic": cmd(m=(0, ord("X"))),
+        "version": cmd(v=(4, 2)),
+        "length": good + b"\0",
+        "oversized": bytes(hdr) + bytes(P.MAX_COMMAND),
+        "stale": P.pack_command(P.Command(seq, (P.Entry(1, 3, 1, 999),), 1, 10000)),
+        "flags": cmd(f=(7, 1)),
+        "node": cmd(n=(16, 9)),
+        "motor": cmd(m=(17, 12)),
+        "mode": cmd(m=(18, 7)),
+        "watchdog": cmd(w=(12, 5), w2=(13, 0)),
+        "reserved": cmd(r=(19, 1)),
+    }
+    for reason, data in bad.items():
+        with pytest.raises(P.Reject) as e:
+            P.parse_command(data, seq, CNS)
+        assert e.value.reason == reason
+        _send(sock, data)
+        _cycles(sock)                       # one datagram in the mailbox at a time
+    _send(sock, bytes(1100))                # longer than the RX buffer: dropped in gateware
+    _cycles(sock)
+    after = kv(con.command("pl host"))
+    for reason in P.REJECTS:
+        assert int(after[reason]) == int(before[reason]) + 1, (reason, before, after)
+    assert int(after["accepted"]) == int(before["accepted"])
+    assert int(after["gw_long"]) == int(before["gw_long"]) + 1
+    assert int(after["gw_full"]) == int(before["gw_full"])
+    _drain(sock)
+    fb = _feedback(sock, lambda f: True)
+    assert fb.seq_ack == seq and _motor(fb, 1, 3).setpoint == PWM
+    assert fb.rejected >= len(P.REJECTS)
+    assert all(s == (PWM, 3) for s in (p[3] for p in _preqs(pcap, 1)[-5:]))
+
+
+def test_full_mailbox_drops_in_gateware(mn):
+    """While the console holds the MN firmware up (a page of output on the cycle-accurate
+    UART), the first datagram waits in the mailbox and the next ones are dropped and counted
+    in gateware; the waiting one is taken afterwards."""
+    net, con, sock, pcap, build = mn
+    before = kv(con.command("pl host"))
+    seq = int(before["seq"])
+    t = threading.Thread(target=con.command, args=("pl stats",))
+    t.start()
+    time.sleep(1.5)                         # the page is being printed now
+    for k in range(1, 4):
+        _send(sock, P.pack_command(P.Command(seq + k, (), 1, 0)))   # keep-alives
+        time.sleep(0.2)
+    t.join()
+    after = kv(con.command("pl host"))
+    full = int(after["gw_full"]) - int(before["gw_full"])
+    taken = int(after["gw_rx"]) - int(before["gw_rx"])
+    assert full >= 1 and full + taken == 3, (before, after)
+    assert int(after["accepted"]) - int(before["accepted"]) == taken
+
+
+def test_silent_pc_trips_the_watchdog(mn):
+    """A command with a 10 ms watchdog, then silence: every motor the PC commanded gets
+    MODE_DISABLE in the PReq (mode 255 in the capture), the feedback carries FB_SAFE."""
+    net, con, sock, pcap, build = mn
+    seq = int(kv(con.command("pl host"))["seq"]) + 1
+    n0 = len(read_pcap(pcap))
+    _send(sock, P.pack_command(P.Command(seq, (P.Entry(2, 0, 0, 100),), 1, 10)))
+    fb = _feedback(sock, lambda f: f.seq_ack == seq, what="the command's ack")
+    fb = _feedback(sock, lambda f: f.flags & P.FB_SAFE, timeout=120, what="FB_SAFE")
+    # the trip is planned into the cycle after the next SoA: a few cycles later the capture
+    # holds PReqs with it
+    _cycles(sock, 3)
+    sp1, sp2 = _preqs(pcap, 1, n0), _preqs(pcap, 2, n0)
+    assert sp1[-1][3][1] == P.MODE_DISABLE and sp2[-1][0][1] == P.MODE_DISABLE
+    assert sp1[-1][0][1] == 0                        # never commanded: untouched
+    st = con.command("pl host")
+    assert "host_watchdog=tripped" in st and int(kv(st)["watchdog_trips"]) == 1, st
+    # a new command after the trip is taken with any seq (the PC program restarted)
+    _send(sock, P.pack_command(P.Command(1, (), 1, 10000)))
+    _feedback(sock, lambda f: f.seq_ack == 1 and not f.flags & P.FB_SAFE, what="recovery")
