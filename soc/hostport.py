@@ -25,11 +25,8 @@ from software.host import protocol
 __all__ = ["MN_HOST_IP", "MN_HOST_MAC", "SIM_PC_IP", "RX_BYTES", "TX_BYTES", "HostMailbox",
            "add_host_port"]
 
-# The MN's address on the host port (the PC talks to it; docs/host.md). A locally
-# administered MAC ("RBYH" = Roboy host), and a private /24 used by the sim's namespace too.
-MN_HOST_IP = "10.77.15.50"
-MN_HOST_MAC = 0x02_52_42_59_48_01
-SIM_PC_IP = "10.77.15.1"          # the TAP's (PC's) address in the sim's namespace
+# The MN's address on the host port: the contract's (the PC library uses the same values)
+MN_HOST_IP, MN_HOST_MAC, SIM_PC_IP = protocol.MN_HOST_IP, protocol.MN_HOST_MAC, protocol.SIM_PC_IP
 
 # RX: a command is at most protocol.MAX_COMMAND (784) bytes; a longer one up to RX_BYTES still
 # reaches the firmware so it is counted there as `oversized`, beyond it the gateware drops it.

@@ -28,6 +28,11 @@ import sys
 from dataclasses import dataclass
 
 COMMAND_PORT = 5005
+# The MN's address on its host port (soc/hostport.py builds it in): a locally administered MAC
+# ("RBYH" = Roboy host) in a private /24 that the sim's namespace uses too.
+MN_HOST_IP = "10.77.15.50"
+MN_HOST_MAC = 0x02_52_42_59_48_01
+SIM_PC_IP = "10.77.15.1"           # the TAP's ("PC's") address in the sim's namespace
 ETHERBONE_PORT = 1234              # LiteX's default (litex_server --udp)
 VERSION = 1
 CMD_MAGIC = b"RBYC"
