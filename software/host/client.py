@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from . import protocol as P
 
 MODE_NAMES = {**{v: k for k, v in P.MODES.items()}, "disable": P.MODE_DISABLE}
-I32 = (-2 ** 31, 2 ** 31 - 1)
+I32 = P.SETPOINT_RANGE
 CN_IDS = (1, 239)                  # POWERLINK CN node ids
 MOTOR_FIELDS = tuple(name for name, _, _ in P.FB_MOTOR)
 RECORD_FORMAT = "roboy-host-feedback"

@@ -35,7 +35,7 @@ from . import protocol as P
 NMT_OPERATIONAL = 0xFD            # POWERLINK NMT_CS_OPERATIONAL (pl_defs.h ST_OPERATIONAL)
 ST_ENABLED, ST_SAFE, ST_SATURATED = 0x01, 0x04, 0x08
 I16 = (-2 ** 15, 2 ** 15 - 1)
-I32 = (-2 ** 31, 2 ** 31 - 1)
+I32 = P.SETPOINT_RANGE
 CATCH_UP_S = 0.005                # late cycles are made up to this far behind, then dropped
 CURRENT_PER_UNIT = 0.5            # model current (mA-ish) per position unit of error
 

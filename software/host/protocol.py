@@ -40,6 +40,7 @@ FB_MAGIC = b"RBYF"
 
 MODES = {0: "position", 1: "velocity", 2: "displacement", 3: "pwm"}   # MyoControl's modes
 MODE_DISABLE = 0xFF                # any PDO mode > 3 disables the motor at the CN
+SETPOINT_RANGE = (-2 ** 31, 2 ** 31 - 1)     # the entry's setpoint is an int32
 MOTORS = 12                        # per CN (the PDO's motor records, pl_defs.h PL_MOTORS)
 NODES = 8                          # CNs the MN serves (pl_mn.h MN_MAX_CNS)
 MAX_ENTRIES = NODES * MOTORS
