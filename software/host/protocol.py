@@ -1,7 +1,11 @@
-"""The MN host port's motor service: the one definition of its two datagrams.
+"""The MN host port's motor service: the one definition of its datagrams.
 
-    PC -> MN  command   UDP to COMMAND_PORT on the MN's host-port IP
-    MN -> PC  feedback  UDP to the address and port of the last accepted command
+    PC -> MN  command      UDP to COMMAND_PORT on the MN's host-port IP
+    MN -> PC  feedback     UDP to the address and port of the last accepted command
+    PC -> MN  SDO request  same port (magic RBYS): read/write one object of a CN's object
+                           dictionary, which the MN does with its SDO client over ASnd in the
+                           POWERLINK asynchronous phase (DS 301's path to a CN's data)
+    MN -> PC  SDO result   to the request's sender, when the transfer ended
 
 The firmware's C header and the layout tables in docs/host.md are generated from the tables
 below (``python3 software/host/protocol.py c|md OUT``; the firmware Makefile runs the first on
@@ -17,6 +21,11 @@ Why the rules are what they are (a motor must never move on a doubt):
   difference of 1 .. 2**31 - 1 mod 2**32); a reordered or replayed datagram is ``stale``.
   After boot and after the host watchdog tripped, any seq is taken (a restarted PC program
   starts again).
+- An SDO request is taken or rejected whole (SDO_REJECTS, counted, no answer: the library
+  never sends one). It never writes a motor: the PReq's motor objects (SDO_MOTOR_OBJECTS,
+  0x6000/0x6001) are commanded by the motor service alone, where the host watchdog guards
+  them. One transfer per CN at a time; a CN busy with another (the MN's own configuration, a
+  console `pl sdo`, an earlier request) answers ``busy``.
 - Host watchdog: no accepted command (``count`` 0 is a keep-alive) for ``watchdog_ms`` of MN
   time -> every motor the PC commanded gets MODE_DISABLE in the next PReq (the CN then holds
   the motor disabled: PWM 0, MyoControl's zero safe state) and feedback carries FB_SAFE until
@@ -37,6 +46,8 @@ ETHERBONE_PORT = 1234              # LiteX's default (litex_server --udp)
 VERSION = 1
 CMD_MAGIC = b"RBYC"
 FB_MAGIC = b"RBYF"
+SDO_MAGIC = b"RBYS"
+SDR_MAGIC = b"RBYR"
 
 MODES = {0: "position", 1: "velocity", 2: "displacement", 3: "pwm"}   # MyoControl's modes
 MODE_DISABLE = 0xFF                # any PDO mode > 3 disables the motor at the CN
@@ -55,6 +66,17 @@ FB_NODE_PRES = 0x01                # node flags: its PRes arrived in this cycle
 # Why a command is rejected; the MN counts each (console `pl host`, C enum HOST_REJ_*).
 REJECTS = ("short", "magic", "version", "length", "oversized", "stale", "flags",
            "node", "motor", "mode", "watchdog", "reserved")
+
+# Why an SDO request is rejected (counted at the MN, C enum HOST_SREJ_*; no answer is sent).
+SDO_REJECTS = ("sdo_length", "sdo_version", "sdo_op", "sdo_node", "sdo_width", "sdo_motor",
+               "sdo_reserved")
+SDO_OPS = {0: "read", 1: "write"}
+SDO_WIDTHS = (1, 2, 4, 8)           # a write's value bytes; a read's request says 0
+SDO_MOTOR_OBJECTS = (0x6000, 0x6001)  # Motor_Setpoint_AI32, Motor_Mode_AU8: never by SDO
+# An SDO result's status: the transfer ended with the value (ok), the CN's abort code in
+# `abort` (abort), no answer within the MN's SDO timeout (timeout), another transfer to that
+# CN still running (busy), the CN not in the cycle (offline: the MN has no path to it).
+SDO_STATUS = ("ok", "abort", "timeout", "busy", "offline")
 
 # (name, struct code, meaning): each table is one packed little-endian struct.
 CMD_HEADER = (
@@ -103,6 +125,32 @@ FB_MOTOR = (
     ("setpoint", "i", "the setpoint the MN sent in this cycle's PReq"),
 )
 
+SDO_REQUEST = (
+    ("magic", "4s", 'b"RBYS"'),
+    ("version", "B", "VERSION (1)"),
+    ("op", "B", "0 read, 1 write"),
+    ("node", "B", "CN node id, one the MN is configured for"),
+    ("width", "B", "write: the value's bytes, 1, 2, 4 or 8; read: 0"),
+    ("tag", "I", "the PC's request id, echoed in the result"),
+    ("index", "H", "object index (write: not 0x6000/0x6001, the motor service's)"),
+    ("sub", "B", "sub-index"),
+    ("reserved", "B", "0"),
+    ("value", "Q", "write: the value (its size's low bytes, the rest 0); read: 0"),
+)
+SDO_RESULT = (
+    ("magic", "4s", 'b"RBYR"'),
+    ("version", "B", "VERSION (1)"),
+    ("op", "B", "the request's"),
+    ("node", "B", "the request's"),
+    ("status", "B", "0 ok, 1 abort, 2 timeout, 3 busy, 4 offline"),
+    ("tag", "I", "the request's"),
+    ("index", "H", "the request's"),
+    ("sub", "B", "the request's"),
+    ("width", "B", "ok read: the value's bytes as the CN sent them; else 0"),
+    ("abort", "I", "status abort: the CN's SDO abort code (DS 301); else 0"),
+    ("value", "Q", "ok read: the value; else 0"),
+)
+
 
 def _struct(table):
     return struct.Struct("<" + "".join(code for _, code, _ in table))
@@ -110,6 +158,7 @@ def _struct(table):
 
 CMD_HEADER_S, CMD_ENTRY_S = _struct(CMD_HEADER), _struct(CMD_ENTRY)
 FB_HEADER_S, FB_NODE_S, FB_MOTOR_S = _struct(FB_HEADER), _struct(FB_NODE), _struct(FB_MOTOR)
+SDO_REQUEST_S, SDO_RESULT_S = _struct(SDO_REQUEST), _struct(SDO_RESULT)
 MAX_COMMAND = CMD_HEADER_S.size + MAX_ENTRIES * CMD_ENTRY_S.size
 assert MAX_COMMAND <= MAX_DATAGRAM
 
@@ -267,6 +316,81 @@ def parse_feedback(data):
     return Feedback(flags, part, parts, seq_ack, cycle, time_ns, rejected, tuple(nodes))
 
 
+@dataclass(frozen=True)
+class SdoRequest:
+    op: int                 # SDO_OPS
+    node: int
+    index: int
+    sub: int
+    tag: int = 0
+    value: int = 0
+    width: int = 0          # the value's bytes; write: one of SDO_WIDTHS; read: 0
+
+
+@dataclass(frozen=True)
+class SdoResult:
+    op: int
+    node: int
+    status: int             # index into SDO_STATUS
+    tag: int
+    index: int
+    sub: int
+    width: int = 0
+    abort: int = 0
+    value: int = 0
+
+
+def pack_sdo_request(r):
+    return SDO_REQUEST_S.pack(SDO_MAGIC, VERSION, r.op, r.node, r.width, r.tag % 2 ** 32,
+                              r.index, r.sub, 0, r.value % 2 ** 64)
+
+
+def parse_sdo_request(data, nodes=range(1, 240)):
+    """The MN's rules for an SDO request (the firmware parser is tested against it): returns
+    the SdoRequest or raises Reject(one of SDO_REJECTS). The magic is the dispatcher's (a
+    datagram without RBYS is a command)."""
+    if len(data) != SDO_REQUEST_S.size:
+        raise Reject("sdo_length", f"{len(data)} bytes, an SDO request has {SDO_REQUEST_S.size}")
+    magic, version, op, node, width, tag, index, sub, res, value = SDO_REQUEST_S.unpack(data)
+    if magic != SDO_MAGIC:
+        raise Reject("magic", f"{magic!r}")
+    if version != VERSION:
+        raise Reject("sdo_version", f"{version} (this MN speaks {VERSION})")
+    if op not in SDO_OPS:
+        raise Reject("sdo_op", f"{op}")
+    if node not in nodes:
+        raise Reject("sdo_node", f"node {node} is not a configured CN")
+    if (op == 1 and (width not in SDO_WIDTHS or (width < 8 and value >> (8 * width)))) or \
+            (op == 0 and (width or value)):
+        raise Reject("sdo_width", f"{SDO_OPS[op]} of width {width}, value 0x{value:x}")
+    if op == 1 and index in SDO_MOTOR_OBJECTS:
+        raise Reject("sdo_motor", f"0x{index:04x} is the motor service's (a command)")
+    if res:
+        raise Reject("sdo_reserved", f"0x{res:02x}")
+    return SdoRequest(op, node, index, sub, tag, value, width)
+
+
+def pack_sdo_result(r):
+    return SDO_RESULT_S.pack(SDR_MAGIC, VERSION, r.op, r.node, r.status, r.tag, r.index,
+                             r.sub, r.width, r.abort, r.value)
+
+
+def parse_sdo_result(data):
+    """The PC's side: returns the SdoResult or raises Reject (short/magic/version/length)."""
+    if len(data) < 5:
+        raise Reject("short", f"{len(data)} bytes")
+    if data[:4] != SDR_MAGIC:
+        raise Reject("magic", f"{data[:4]!r}")
+    if data[4] != VERSION:
+        raise Reject("version", f"{data[4]} (this library speaks {VERSION})")
+    if len(data) != SDO_RESULT_S.size:
+        raise Reject("length", f"{len(data)} bytes, an SDO result has {SDO_RESULT_S.size}")
+    _m, _v, op, node, status, tag, index, sub, width, abort, value = SDO_RESULT_S.unpack(data)
+    if status >= len(SDO_STATUS):
+        raise Reject("length", f"status {status}")
+    return SdoResult(op, node, status, tag, index, sub, width, abort, value)
+
+
 # ---- generators -------------------------------------------------------------------------
 
 HEADER = "Generated from software/host/protocol.py. Do not edit."
@@ -294,12 +418,17 @@ def c_header():
               "FEEDBACK_EVERY": FEEDBACK_EVERY, "MAX_DATAGRAM": MAX_DATAGRAM,
               "MAX_COMMAND": MAX_COMMAND, "FB_SAFE": FB_SAFE, "FB_NODE_PRES": FB_NODE_PRES,
               "CMD_MAGIC_WORD": int.from_bytes(CMD_MAGIC, "little"),
-              "FB_MAGIC_WORD": int.from_bytes(FB_MAGIC, "little")}
+              "FB_MAGIC_WORD": int.from_bytes(FB_MAGIC, "little"),
+              "SDO_MAGIC_WORD": int.from_bytes(SDO_MAGIC, "little"),
+              "SDR_MAGIC_WORD": int.from_bytes(SDR_MAGIC, "little"),
+              **{f"SDO_MOTOR_OBJECT{i}": o for i, o in enumerate(SDO_MOTOR_OBJECTS)},
+              **{f"SDO_{st.upper()}": i for i, st in enumerate(SDO_STATUS)}}
     lines += [f"#define HOST_{k} {v}u" if v > 0x7FFFFFFF else f"#define HOST_{k} {v}"
               for k, v in consts.items()]
     lines.append("")
     for tname, table in (("CMD", CMD_HEADER), ("ENTRY", CMD_ENTRY), ("FB", FB_HEADER),
-                         ("NODE", FB_NODE), ("MOTOR", FB_MOTOR)):
+                         ("NODE", FB_NODE), ("MOTOR", FB_MOTOR), ("SDOQ", SDO_REQUEST),
+                         ("SDOR", SDO_RESULT)):
         total = 0
         for name, code, meaning, at, size in _offsets(table):
             lines.append(f"#define HOST_{tname}_{name.upper()} {at}  /* {size} B: {meaning} */")
@@ -309,6 +438,10 @@ def c_header():
     lines += [f"\tHOST_REJ_{r.upper()}," for r in REJECTS]
     lines += ["\tHOST_REJ_COUNT", "};", "#define HOST_REJECT_NAMES \\"]
     lines.append("\t{" + ", ".join(f'"{r}"' for r in REJECTS) + "}")
+    lines += ["", "enum host_sdo_reject {"]
+    lines += [f"\tHOST_SREJ_{r[4:].upper()}," for r in SDO_REJECTS]
+    lines += ["\tHOST_SREJ_COUNT", "};", "#define HOST_SDO_REJECT_NAMES \\"]
+    lines.append("\t{" + ", ".join(f'"{r}"' for r in SDO_REJECTS) + "}")
     lines += ["", "#endif", ""]
     return "\n".join(lines)
 
@@ -318,7 +451,8 @@ def md_tables():
     out = []
     for title, table in (("Command header", CMD_HEADER), ("Command entry", CMD_ENTRY),
                          ("Feedback header", FB_HEADER), ("Feedback node block", FB_NODE),
-                         ("Feedback motor record", FB_MOTOR)):
+                         ("Feedback motor record", FB_MOTOR), ("SDO request", SDO_REQUEST),
+                         ("SDO result", SDO_RESULT)):
         rows = list(_offsets(table))
         size = rows[-1][3] + rows[-1][4]
         out += [f"{title} ({size} bytes):", "", "| offset | field | type | meaning |",
@@ -329,6 +463,10 @@ def md_tables():
         out.append("")
     out.append("Reject reasons (counted at the MN): " + ", ".join(f"`{r}`" for r in REJECTS)
                + ".")
+    out.append("")
+    out.append("SDO request reject reasons (counted at the MN, no answer): "
+               + ", ".join(f"`{r}`" for r in SDO_REJECTS) + ". SDO result status: "
+               + ", ".join(f"{i} `{st}`" for i, st in enumerate(SDO_STATUS)) + ".")
     return "\n".join(out) + "\n"
 
 

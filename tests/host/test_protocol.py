@@ -14,7 +14,7 @@ def test_docs_hold_the_generated_tables():
     blocks = re.findall(r"^<!-- protocol tables: .*do not edit -->\n(.*?)^<!-- end of protocol "
                         r"tables -->$", text, re.S | re.M)
     assert blocks == [p.md_tables()]
-    assert text.count("| offset | field |") == 5          # no stray copy outside the block
+    assert text.count("| offset | field |") == 7          # no stray copy outside the block
 
 
 def test_c_header_compiles_and_matches(tmp_path):
