@@ -92,10 +92,12 @@ class Sample:
 class Client:
     """Connection to one MN. ``host``/``port``: the MN's motor service; ``bind``: local
     (address, port) of the socket (port 0: any); ``watchdog_ms`` (10..10000) and
-    ``feedback_every`` (1..255 cycles), if given, are sent with every datagram."""
+    ``feedback_every`` (1..255 cycles), if given, are sent with every datagram. ``sock``: an
+    open UDP socket to use instead of a new one bound to ``bind`` (e.g. one opened inside a
+    network namespace with sim.powerlink.netns.ns_socket); closed with the client."""
 
     def __init__(self, host, port=P.COMMAND_PORT, bind=("0.0.0.0", 0), watchdog_ms=None,
-                 feedback_every=None):
+                 feedback_every=None, sock=None):
         _int_in("port", port, 1, 65535)
         if watchdog_ms is not None:
             _int_in("watchdog_ms", watchdog_ms, *P.WATCHDOG_RANGE)
@@ -106,10 +108,11 @@ class Client:
         except OSError as e:
             raise HostError(f"MN address {host!r}: {e.strerror or e}") from None
         self.watchdog_ms, self.feedback_every = watchdog_ms or 0, feedback_every or 0
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock = sock or socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         try:
-            self.sock.bind(bind)
+            if sock is None:
+                self.sock.bind(bind)
         except OSError as e:
             self.sock.close()
             raise HostError(f"cannot bind {bind[0]}:{bind[1]}: {e.strerror or e}") from None
