@@ -9,12 +9,12 @@ Simulated time is the measure. The model runs ~25 k clocks per wall second, so t
 hundred us of wall time per reaction) answers within a few clocks of simulated time: it stands
 for an infinitely fast PC, and what is measured is the MN's and the network's part.
 
-- ``host.motors_at_1khz[cns=N]``: motors (of N x 12) whose setpoint changed in a PReq on the
-  wire (the capture; the CN's gateware hands the PReq's records to MyoControl in the same
-  cycle) at least once in every 1 ms, AND whose record reached the PC in a feedback datagram at
-  least once in every 1 ms of MN time, while the PC answers every feedback datagram with one
-  command for all N x 12 motors, over ``--cycles`` cycles; the PRes must show MyoControl in the
-  commanded mode at the end.
+- ``host.motors_at_1khz[cns=N]``: motors (of N x 12) for which every setpoint the PC sent
+  is in a PReq on the wire (the capture; the CN's gateware hands the PReq's records to
+  MyoControl in the same cycle), each first seen <= 1 ms after the previous one, AND whose
+  record reached the PC in every feedback datagram, <= 1 ms of MN time apart, while the PC
+  answers every feedback datagram with one command for all N x 12 motors, over ``--cycles``
+  cycles; the PRes must show MyoControl in the commanded mode at the end.
 - ``host.roundtrip_us`` (median; ``_max``) and ``host.roundtrip_cycles``: feedback of cycle c
   reaches the PC, the PC sends a new setpoint at once, the first feedback showing it (the
   setpoint the PReq carried) is cycle c'; the time is the MN's SoC time of c' minus that of c
@@ -25,6 +25,8 @@ for an infinitely fast PC, and what is measured is the MN's and the network's pa
   drops the rest in gateware and counts them; the firmware rejects what it takes):
   must be 0 like without a host port. ``host.flood_dropped`` / ``host.flood_rejected``: the
   MN's counters for that flood.
+- ``host.sdo_read_cycles`` (median): an SDO read of a CN object through the MN's SDO gateway
+  (request after a feedback datagram -> the first feedback after the result), in cycles.
 
 Usage: .venv/bin/python bench/hostport.py [--cns 5] [--cycle-us 1000] [--cycles 40] [--smoke]
 (needs root: network namespace and TAP; uses the model tests/plnet_model.py builds,
@@ -140,39 +142,71 @@ def roundtrips(c, targets, n, timeout):
 
 def closed_loop(c, targets, cycles, timeout):
     """The PC answers every feedback datagram with a command for every target motor (its
-    setpoint: a value new each cycle). Returns the received feedback and the capture's first
-    frame index of the loop."""
+    setpoint: a value new each cycle). Returns the received feedback."""
     got = []
     while len(got) < cycles:
         s = c.recv(timeout)
         if s is None:
             raise Failed(f"feedback stopped after {len(got)} of {cycles} cycles")
         got.append(s.feedback)
-        v = s.feedback.cycle % 1000 - 500            # small PWM: +-500 of 4000
-        c.set_many([(node, m, PWM, v) for node, m in targets])
+        c.set_many([(node, m, PWM, loop_value(s.feedback.cycle)) for node, m in targets])
     return got
 
 
-def motors_at_1khz(pcap, n0, fbs, targets, cycle_us):
-    """Motors whose PReq setpoint changed and whose feedback arrived at least once per ms."""
+def loop_value(cycle):
+    """The setpoint the PC answers the feedback of ``cycle`` with: new each cycle (a small
+    PWM, +-500 of 4000), apart from every round-trip value."""
+    return cycle % 1000 - 500
+
+
+def motors_at_1khz(pcap, n0, fbs, targets):
+    """Motors for which every setpoint the PC sent in the loop (but the last two, still in
+    flight) is in a PReq on the wire, each first seen <= 1 ms after the one before, whose
+    record was in every feedback datagram (<= 1 ms apart) and whose PRes shows MyoControl in
+    the commanded mode at the end."""
     ms = 1_000_000 // CLK_NS
     preqs = [f for f in read_pcap(pcap)[n0:] if f.data[14] == plf.MT_PREQ]
-    span = (preqs[0].start, preqs[-1].start)
-    ok = 0
+    sent = [loop_value(f.cycle) for f in fbs[:-2]]
     fb_t = [f.time_ns for f in fbs]
-    fb_gap = max(b - a for a, b in zip(fb_t, fb_t[1:])) if len(fb_t) > 1 else None
+    fb_gap = max(b - a for a, b in zip(fb_t, fb_t[1:]))
+    ok = 0
     for node, m in targets:
-        sps = [(f.start, plf.unpack_setpoints(f.data[24:24 + plf.PREQ_PAYLOAD])[m])
-               for f in preqs if f.data[15] == node]
-        changes = [t for (t, a), (_, b) in zip(sps, sps[1:]) if a != b]
-        pts = [span[0]] + changes + [span[1]]
-        sp_ok = len(changes) > 1 and max(b - a for a, b in zip(pts, pts[1:])) <= ms
-        seen = [f.time_ns for f in fbs if any(nd.node == node for nd in f.nodes)]
-        fb_ok = len(seen) == len(fbs) and fb_gap is not None and fb_gap <= 1_000_000
+        first = {}
+        for f in preqs:
+            if f.data[15] == node:
+                sp = plf.unpack_setpoints(f.data[24:24 + plf.PREQ_PAYLOAD])[m][0]
+                first.setdefault(sp, f.start)
+        t = [first.get(v) for v in sent]
+        sp_ok = None not in t and all(0 < b - a <= ms for a, b in zip(t, t[1:]))
+        fb_ok = fb_gap <= 1_000_000 and all(any(nd.node == node for nd in f.nodes) for f in fbs)
         last = next(nd for nd in fbs[-1].nodes if nd.node == node).motors[m]
-        mode_ok = (last.status >> 4) & 3 == PWM
-        ok += sp_ok and fb_ok and mode_ok
+        ok += sp_ok and fb_ok and (last.status >> 4) & 3 == PWM
     return ok, fb_gap
+
+
+def sdo_cycles(sock, n, timeout):
+    """n SDO reads of CN 1's 0x1018/2 through the MN: MN cycles from the feedback after
+    which the request left to the first feedback after its result came (an upper bound)."""
+    out = []
+    sock.settimeout(timeout)
+    for k in range(n):
+        f0 = None
+        while f0 is None:
+            d = sock.recv(2048)
+            f0 = P.parse_feedback(d) if d[:4] == P.FB_MAGIC else None
+        sock.sendto(P.pack_sdo_request(P.SdoRequest(0, 1, 0x1018, 2, 900 + k)),
+                    (P.MN_HOST_IP, P.COMMAND_PORT))
+        res = None
+        while True:
+            d = sock.recv(2048)
+            if d[:4] == P.SDR_MAGIC:
+                res = P.parse_sdo_result(d)
+                if res.status:
+                    raise Failed(f"SDO read: {P.SDO_STATUS[res.status]} {res}")
+            elif d[:4] == P.FB_MAGIC and res is not None:
+                out.append(P.parse_feedback(d).cycle - f0.cycle)
+                break
+    return out
 
 
 def flood(sock, stop):
@@ -229,13 +263,15 @@ def run(args, build, work):
                 per = [b - a for a, b in zip(soc_t, soc_t[1:])]
                 j_loop = (max(per) - min(per)) * CLK_NS
                 info(f"closed loop: SoC periods {sorted(set(per))} clocks")
-                n_at, gap = motors_at_1khz(pcap, n1, fbs[1:], targets, args.cycle_us)
+                n_at, gap = motors_at_1khz(pcap, n1, fbs, targets)
                 gaps = {b.cycle - a.cycle for a, b in zip(fbs, fbs[1:])}
                 info(f"feedback cycle steps {sorted(gaps)}, largest gap {gap / 1000:.0f} us")
                 bench(f"host.motors_at_1khz[cns={len(cns)}]", n_at, "motors")
                 bench(f"host.motors_at_1khz_ratio[cns={len(cns)}]", n_at / len(targets),
                       "of_all")
                 c.stop_keepalive()
+                sc = sdo_cycles(c.sock, 2 if args.smoke else 5, per_cycle_s * 20 + 60)
+                bench("host.sdo_read_cycles", statistics.median(sc), "cycles")
             before = kv(con.command("pl host", CMD_TIMEOUT_S))
             fsock = ns_socket(net.ns, socket.AF_INET, socket.SOCK_DGRAM, bind=("0.0.0.0", 0))
             stop = threading.Event()

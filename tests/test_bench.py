@@ -11,6 +11,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCHES = sorted(p.name for p in (ROOT / "bench").glob("*.py"))
+NEEDS_ROOT = {"hostport.py"}       # makes its own network namespace (and TAP) for the MN sim
 LINE = re.compile(r"^BENCH (\S+) (-?\d+(\.\d+)?([eE][-+]?\d+)?|nan|inf) (\S+)$")
 
 
@@ -34,6 +35,8 @@ def test_help(script):
 @pytest.mark.slow
 @pytest.mark.parametrize("script", BENCHES)
 def test_smoke(script):
+    if script in NEEDS_ROOT and os.geteuid() != 0:
+        pytest.skip(f"bench/{script} needs root (network namespace)")
     r = run(script, "--smoke", timeout=1800)
     assert "Traceback" not in r.stderr, r.stderr[-3000:]
     assert r.returncode == 0, f"exit {r.returncode}:\n{r.stderr[-3000:]}"

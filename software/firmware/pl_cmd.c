@@ -159,6 +159,11 @@ static int cmd_sdo(int argc, char **argv)
 		printf("error: CN %u is not in the cycle\n", node);
 		return SHELL_REPORTED;
 	}
+	if (c->step == CN_SDO) {      /* its result would be taken as a configuration step's */
+		printf("error: CN %u is being configured (boot): try again when it is OPERATIONAL\n",
+		       node);
+		return SHELL_REPORTED;
+	}
 	if (mn_sdo_start(c, write, index, sub, value, size)) {
 		printf("error: an SDO transfer to CN %u is already running\n", node);
 		return SHELL_REPORTED;

@@ -6,6 +6,10 @@
  * next PReqs the firmware plans. After each MN cycle the feedback (every feedback_every
  * cycles) goes to the last accepted sender, and the host watchdog is checked.
  *
+ * An SDO request (magic RBYS) starts the MN's SDO client to that CN (the same one `pl sdo`
+ * and the boot configuration use: ASnd in the async phase, never the isochronous one); its
+ * result goes back to the request's sender when the transfer ends. One per CN at a time.
+ *
  * Cost on the MN loop: one CSR read per pass while no datagram waits and no PC is known. */
 #include <stdint.h>
 #include <string.h>
@@ -78,6 +82,42 @@ int host_parse(const uint8_t *d, int len, int have_last, uint32_t last_seq,
 	return HOST_OK;
 }
 
+static uint64_t get64(const uint8_t *p) { return get32(p) | (uint64_t)get32(p + 4) << 32; }
+
+int host_sdo_parse(const uint8_t *d, int len, const uint8_t *nodes, int nnodes,
+		   struct host_sdo *q)
+{
+	if (len != HOST_SDOQ_SIZE)
+		return HOST_SREJ_LENGTH;
+	if (d[HOST_SDOQ_VERSION] != HOST_VERSION)
+		return HOST_SREJ_VERSION;
+	uint8_t op = d[HOST_SDOQ_OP], w = d[HOST_SDOQ_WIDTH];
+	if (op > 1)
+		return HOST_SREJ_OP;
+	int known = 0;
+	for (int i = 0; i < nnodes && !known; i++)
+		known = nodes[i] == d[HOST_SDOQ_NODE];
+	if (!known)
+		return HOST_SREJ_NODE;
+	uint64_t v = get64(d + HOST_SDOQ_VALUE);
+	if (op == 1 ? (w != 1 && w != 2 && w != 4 && w != 8) || (w < 8 && v >> (8 * w))
+		    : w || v)
+		return HOST_SREJ_WIDTH;
+	uint16_t index = get16(d + HOST_SDOQ_INDEX);
+	if (op == 1 && (index == HOST_SDO_MOTOR_OBJECT0 || index == HOST_SDO_MOTOR_OBJECT1))
+		return HOST_SREJ_MOTOR;
+	if (d[HOST_SDOQ_RESERVED])
+		return HOST_SREJ_RESERVED;
+	q->op = op;
+	q->node = d[HOST_SDOQ_NODE];
+	q->width = w;
+	q->sub = d[HOST_SDOQ_SUB];
+	q->index = index;
+	q->tag = get32(d + HOST_SDOQ_TAG);
+	q->value = v;
+	return HOST_OK;
+}
+
 void host_entry(const uint8_t *d, int k, struct host_entry *e)
 {
 	const uint8_t *p = d + HOST_CMD_SIZE + k * HOST_ENTRY_SIZE;
@@ -112,6 +152,21 @@ static struct {
 
 static uint8_t buf[HOST_MAX_DATAGRAM];   /* a command in, then each feedback part out */
 
+/* SDO requests: per CN the one running (or its result waiting for the TX buffer); `extra`
+ * holds one immediate answer (busy, offline) to a request that found its CN's slot taken. */
+enum { SDO_FREE, SDO_RUNNING, SDO_ANSWER };
+struct sdo_slot {
+	uint8_t state, status, width;
+	struct host_sdo q;
+	uint32_t ip, abort;
+	uint16_t port;
+	uint64_t value;
+};
+static struct sdo_slot sdo[MN_MAX_CNS], sdo_extra;
+static struct {
+	uint32_t rx, started, answered, lost, rej[HOST_SREJ_COUNT];
+} sdo_st;
+
 /* Words from/to the mailbox's memories (uncached I/O: word accesses, little-endian) */
 static void copy_in(uint8_t *dst, int len)
 {
@@ -127,6 +182,117 @@ static void copy_out(const uint8_t *src, int len)
 		dst[i / 4] = rd32(src + i);
 }
 
+static int cn_ids(uint8_t *ids)
+{
+	for (int i = 0; i < mn.ncns; i++)
+		ids[i] = mn.cn[i].id;
+	return mn.ncns;
+}
+
+static void sdo_answer(struct sdo_slot *s, int status)
+{
+	s->status = status;
+	s->state = SDO_ANSWER;
+}
+
+static void on_sdo(int len)
+{
+	uint8_t ids[MN_MAX_CNS];
+	struct host_sdo q;
+	sdo_st.rx++;
+	if (len == HOST_SDOQ_SIZE)
+		copy_in(buf, len);
+	int r = host_sdo_parse(buf, len, ids, cn_ids(ids), &q);
+	if (r != HOST_OK) {
+		sdo_st.rej[r]++;
+		return;
+	}
+	struct mn_cn *c = mn_find(q.node);
+	struct sdo_slot *s = &sdo[c - mn.cn];
+	int status = -1;
+	if (s->state != SDO_FREE)
+		status = HOST_SDO_BUSY;             /* the PC's earlier request to it */
+	else if (!c->in_iso)
+		status = HOST_SDO_OFFLINE;
+	else if (c->step == CN_SDO)
+		status = HOST_SDO_BUSY;             /* its boot configuration owns the client */
+	else if (mn_sdo_start(c, q.op, q.index, q.sub, q.value, q.width))
+		status = HOST_SDO_BUSY;             /* the MN's own transfer, or the console's */
+	if (status >= 0 && s->state != SDO_FREE) {
+		if (sdo_extra.state != SDO_FREE) {  /* one immediate answer waits already */
+			sdo_st.lost++;
+			return;
+		}
+		s = &sdo_extra;
+	}
+	s->q = q;
+	s->ip = hostport_rx_ip_read();
+	s->port = hostport_rx_port_read();
+	s->value = s->abort = s->width = 0;
+	if (status >= 0) {
+		sdo_answer(s, status);
+		return;
+	}
+	s->state = SDO_RUNNING;
+	sdo_st.started++;
+}
+
+/* A finished transfer's result (mn_sdo_start's contract: c->sdo_result 0, abort, ~0). */
+static void sdo_check(void)
+{
+	for (int i = 0; i < mn.ncns; i++) {
+		struct sdo_slot *s = &sdo[i];
+		struct mn_cn *c = &mn.cn[i];
+		if (s->state != SDO_RUNNING || mn_sdo_busy(c))
+			continue;
+		if (c->sdo_result == 0xFFFFFFFF) {
+			sdo_answer(s, HOST_SDO_TIMEOUT);
+		} else if (c->sdo_result) {
+			s->abort = c->sdo_result;
+			sdo_answer(s, HOST_SDO_ABORT);
+		} else {
+			if (!s->q.op) {
+				s->value = c->sdo_value;
+				s->width = c->sdo_size;
+			}
+			sdo_answer(s, HOST_SDO_OK);
+		}
+	}
+}
+
+/* One waiting answer per pass, when the TX buffer is free (feedback is never held up). */
+static void sdo_send(void)
+{
+	static uint8_t out[(HOST_SDOR_SIZE + 3) & ~3];
+	struct sdo_slot *s = sdo_extra.state == SDO_ANSWER ? &sdo_extra : 0;
+	for (int i = 0; i < mn.ncns && !s; i++)
+		if (sdo[i].state == SDO_ANSWER)
+			s = &sdo[i];
+	if (!s || hostport_tx_busy_read())
+		return;
+	memset(out, 0, sizeof(out));
+	wr32(out + HOST_SDOR_MAGIC, HOST_SDR_MAGIC_WORD);
+	out[HOST_SDOR_VERSION] = HOST_VERSION;
+	out[HOST_SDOR_OP] = s->q.op;
+	out[HOST_SDOR_NODE] = s->q.node;
+	out[HOST_SDOR_STATUS] = s->status;
+	wr32(out + HOST_SDOR_TAG, s->q.tag);
+	out[HOST_SDOR_INDEX] = s->q.index & 0xFF;
+	out[HOST_SDOR_INDEX + 1] = s->q.index >> 8;
+	out[HOST_SDOR_SUB] = s->q.sub;
+	out[HOST_SDOR_WIDTH] = s->width;
+	wr32(out + HOST_SDOR_ABORT, s->abort);
+	wr32(out + HOST_SDOR_VALUE, (uint32_t)s->value);
+	wr32(out + HOST_SDOR_VALUE + 4, (uint32_t)(s->value >> 32));
+	copy_out(out, HOST_SDOR_SIZE);
+	hostport_tx_ip_write(s->ip);
+	hostport_tx_port_write(s->port);
+	hostport_tx_length_write(HOST_SDOR_SIZE);
+	hostport_tx_start_write(1);
+	s->state = SDO_FREE;
+	sdo_st.answered++;
+}
+
 static void on_command(int len)
 {
 	uint8_t ids[MN_MAX_CNS];
@@ -134,9 +300,7 @@ static void on_command(int len)
 	host.rx++;
 	if (len <= HOST_MAX_COMMAND)
 		copy_in(buf, len);
-	for (int i = 0; i < mn.ncns; i++)
-		ids[i] = mn.cn[i].id;
-	int r = host_parse(buf, len, host.have_last, host.last_seq, ids, mn.ncns, &cmd);
+	int r = host_parse(buf, len, host.have_last, host.last_seq, ids, cn_ids(ids), &cmd);
 	if (r != HOST_OK) {
 		host.rej[r]++;
 		return;
@@ -302,10 +466,17 @@ void host_poll(void)
 	}
 	uint32_t st = hostport_rx_status_read();
 	if (st & (1u << CSR_HOSTPORT_RX_STATUS_FULL_OFFSET)) {
-		on_command(st >> CSR_HOSTPORT_RX_STATUS_LENGTH_OFFSET &
-			   ((1u << CSR_HOSTPORT_RX_STATUS_LENGTH_SIZE) - 1));
+		int len = st >> CSR_HOSTPORT_RX_STATUS_LENGTH_OFFSET &
+			  ((1u << CSR_HOSTPORT_RX_STATUS_LENGTH_SIZE) - 1);
+		/* the magic picks the datagram's rules (any other magic: a bad command) */
+		if (len >= 4 && *(volatile uint32_t *)HOSTRX_BASE == HOST_SDO_MAGIC_WORD)
+			on_sdo(len);
+		else
+			on_command(len);
 		hostport_rx_release_write(1);
 	}
+	sdo_check();
+	sdo_send();
 }
 
 int host_show(void)
@@ -319,6 +490,12 @@ int host_show(void)
 	       (unsigned)hostport_rx_dropped_long_read(), (unsigned)hostport_tx_count_read());
 	for (int r = 0; r < HOST_REJ_COUNT; r++)
 		printf("%s=%u%s", names[r], (unsigned)host.rej[r], r + 1 < HOST_REJ_COUNT ? " " : "\n");
+	printf("sdo_rx=%u sdo_started=%u sdo_answered=%u sdo_lost=%u", (unsigned)sdo_st.rx,
+	       (unsigned)sdo_st.started, (unsigned)sdo_st.answered, (unsigned)sdo_st.lost);
+	static const char *snames[] = HOST_SDO_REJECT_NAMES;
+	for (int r = 0; r < HOST_SREJ_COUNT; r++)
+		printf(" %s=%u", snames[r], (unsigned)sdo_st.rej[r]);
+	printf("\n");
 	printf("host_watchdog=%s watchdog_ms=%u every=%u seq=%u peer=%u.%u.%u.%u:%u\n",
 	       host.tripped ? "tripped" : host.armed ? "armed" : "idle",
 	       (unsigned)host.watchdog_ms, (unsigned)host.every, (unsigned)host.last_seq,

@@ -24,6 +24,18 @@ int host_parse(const uint8_t *d, int len, int have_last, uint32_t last_seq,
 /* Entry k of a datagram host_parse accepted. */
 void host_entry(const uint8_t *d, int k, struct host_entry *e);
 
+struct host_sdo {
+	uint8_t op, node, width, sub;
+	uint16_t index;
+	uint32_t tag;
+	uint64_t value;
+};
+
+/* protocol.parse_sdo_request's rules (the magic already checked by the caller): HOST_OK (and
+ * *q filled) or the reason (enum host_sdo_reject). */
+int host_sdo_parse(const uint8_t *d, int len, const uint8_t *nodes, int nnodes,
+		   struct host_sdo *q);
+
 void host_poll(void);                   /* MN loop: one CSR read when nothing is there */
 int host_show(void);                    /* console `pl host` */
 #endif

@@ -261,3 +261,98 @@ def test_silent_pc_trips_the_watchdog(mn):
     # a new command after the trip is taken with any seq (the PC program restarted)
     _send(sock, P.pack_command(P.Command(1, (), 1, 10000)))
     _feedback(sock, lambda f: f.seq_ack == 1 and not f.flags & P.FB_SAFE, what="recovery")
+
+
+def _sdo(sock, req, timeout=120.0):
+    """Sends an SDO request; returns its result (feedback datagrams on the way are skipped)."""
+    _send(sock, P.pack_sdo_request(req))
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        try:
+            data = sock.recv(2048)
+        except socket.timeout:
+            continue
+        if data[:4] == P.SDR_MAGIC:
+            r = P.parse_sdo_result(data)
+            if r.tag == req.tag:
+                return r
+    pytest.fail(f"no SDO result for {req} in {timeout} s")
+
+
+def _od_default(index, sub, node):
+    from software.powerlink import od
+    s = next(s for o, s in od.entries() if o.index == index and s.sub == sub)
+    return node if s.default == od.NODEID else s.default
+
+
+def _cycle_timing(frames):
+    """SoC periods (clocks) and PReq end -> PRes start per CN (clocks) in a capture slice."""
+    soc = [f.start for f in frames if f.data[14] == plf.MT_SOC]
+    per = {b - a for a, b in zip(soc, soc[1:])}
+    lat = {}
+    for a, b in zip(frames, frames[1:]):
+        if a.data[14] == plf.MT_PREQ and b.data[14] == plf.MT_PRES:
+            lat.setdefault(a.data[15], set()).add(b.start - a.end)
+    return per, lat
+
+
+def test_sdo_reads_and_writes_a_cn_object(mn):
+    """The PC reads CN 1's identity (0x1018) and writes/reads back a writable object through
+    the MN's SDO client: the SDO frames travel as ASnd in the asynchronous phase (after a SoA,
+    never between SoC and SoA), and the SoC period and every CN's PReq -> PRes time stay what
+    they were before (clock-exact in the capture)."""
+    net, con, sock, pcap, build = mn
+    n0 = len(read_pcap(pcap))
+    _cycles(sock, 3)
+    before = _cycle_timing(read_pcap(pcap)[n0:])
+    n1 = len(read_pcap(pcap))
+    for tag, sub in ((101, 2), (102, 4)):
+        r = _sdo(sock, P.SdoRequest(0, 1, 0x1018, sub, tag))
+        assert (r.status, r.op, r.node, r.index, r.sub) == (0, 0, 1, 0x1018, sub), r
+        assert (r.value, r.width) == (_od_default(0x1018, sub, 1), 4), r
+    # a writable object: DLL_CNLossOfSocTolerance (ns), changed and put back
+    old = _sdo(sock, P.SdoRequest(0, 2, 0x1C14, 0, 103)).value
+    w = _sdo(sock, P.SdoRequest(1, 2, 0x1C14, 0, 104, old + 1000, 4))
+    assert (w.status, w.abort) == (0, 0), w
+    assert _sdo(sock, P.SdoRequest(0, 2, 0x1C14, 0, 105)).value == old + 1000
+    assert _sdo(sock, P.SdoRequest(1, 2, 0x1C14, 0, 106, old, 4)).status == 0
+    # a missing object: the CN's abort code (DS 301: object does not exist)
+    r = _sdo(sock, P.SdoRequest(0, 1, 0x2345, 0, 107))
+    assert (r.status, r.abort) == (P.SDO_STATUS.index("abort"), 0x06020000), r
+    fr = read_pcap(pcap)[n1:]
+    assert _cycle_timing(fr) == before, (before, _cycle_timing(fr))
+    sdo_frames, phase = 0, None
+    for f in fr:
+        t = f.data[14]
+        if t in (plf.MT_SOC, plf.MT_SOA):
+            phase = t
+        elif t == plf.MT_ASND and f.data[17] == 0x05:          # ASnd service SDO
+            sdo_frames += 1
+            assert phase == plf.MT_SOA, f"SDO frame at clock {f.start} outside the async phase"
+    assert sdo_frames >= 2 * 7                # request + answer per transfer, at least
+
+
+def test_bad_sdo_requests_are_counted_and_unanswered(mn):
+    """A write to a motor object, an unknown node, a wrong width: counted under their
+    reasons, no answer, no PReq changed."""
+    net, con, sock, pcap, build = mn
+    before = kv(con.command("pl host"))
+    sp0 = _preqs(pcap, 1)[-1]
+    good = P.SdoRequest(1, 1, 0x1C14, 0, 201, 5, 4)
+    bad = {"sdo_motor": P.pack_sdo_request(P.SdoRequest(1, 1, 0x6000, 3, 202, 99, 4)),
+           "sdo_node": P.pack_sdo_request(P.SdoRequest(0, 3, 0x1018, 1, 203)),
+           "sdo_width": P.pack_sdo_request(P.SdoRequest(1, 1, 0x1C14, 0, 204, 5, 3)),
+           "sdo_length": P.pack_sdo_request(good)[:20]}
+    for reason, data in bad.items():
+        with pytest.raises(P.Reject) as e:
+            P.parse_sdo_request(data, CNS)
+        assert e.value.reason == reason
+        _send(sock, data)
+        _cycles(sock)
+    _drain(sock)
+    _cycles(sock, 2)
+    after = kv(con.command("pl host"))
+    for reason in bad:
+        assert int(after[reason]) == int(before[reason]) + 1, (reason, before, after)
+    assert int(after["sdo_answered"]) == int(before["sdo_answered"])
+    assert all(p == sp0 for p in _preqs(pcap, 1)[-3:])

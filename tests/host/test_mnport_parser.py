@@ -1,7 +1,8 @@
-"""The MN firmware's command parser (software/firmware/pl_host.c host_parse) against the
-reference rules (software/host/protocol.py parse_command): compiled for this machine with
-gcc and called through ctypes on thousands of random and mutated datagrams; the verdict
-(accepted, or the reject reason) and every accepted field and entry must agree bit-exactly.
+"""The MN firmware's parsers (software/firmware/pl_host.c host_parse, host_sdo_parse) against
+the reference rules (software/host/protocol.py parse_command, parse_sdo_request): compiled for
+this machine with gcc and called through ctypes on thousands of random and mutated datagrams;
+the verdict (accepted, or the reject reason) and every accepted field and entry must agree
+bit-exactly.
 """
 import ctypes
 import os
@@ -28,6 +29,12 @@ class _Entry(ctypes.Structure):
                 ("setpoint", ctypes.c_int32)]
 
 
+class _Sdo(ctypes.Structure):       # struct host_sdo (pl_host.h), the C compiler's layout
+    _fields_ = [("op", ctypes.c_uint8), ("node", ctypes.c_uint8), ("width", ctypes.c_uint8),
+                ("sub", ctypes.c_uint8), ("index", ctypes.c_uint16), ("tag", ctypes.c_uint32),
+                ("value", ctypes.c_uint64)]
+
+
 @pytest.fixture(scope="module")
 def fw(tmp_path_factory):
     if not shutil.which("gcc"):
@@ -45,6 +52,9 @@ def fw(tmp_path_factory):
     lib.host_parse.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_int, ctypes.c_uint32,
                                ctypes.c_char_p, ctypes.c_int, ctypes.POINTER(_Cmd)]
     lib.host_entry.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.POINTER(_Entry)]
+    lib.host_sdo_parse.restype = ctypes.c_int
+    lib.host_sdo_parse.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_int,
+                                   ctypes.POINTER(_Sdo)]
     return lib
 
 
@@ -124,3 +134,56 @@ def test_firmware_parser_agrees_with_reference(fw):
         seen[key] = seen.get(key, 0) + 1
     # the generator reaches every verdict (else the comparison proves less than it says)
     assert set(seen) == set(P.REJECTS) | {"accepted"}, seen
+
+
+def _sdo_valid(rng, nodes):
+    op = rng.randrange(2)
+    width = rng.choice(P.SDO_WIDTHS) if op else 0
+    value = rng.randrange(2 ** (8 * width)) if op else 0
+    index = rng.choice([0x1018, 0x1006, 0x6100, *P.SDO_MOTOR_OBJECTS, rng.randrange(2 ** 16)])
+    return P.pack_sdo_request(P.SdoRequest(op, rng.choice(nodes), index, rng.randrange(256),
+                                           rng.randrange(2 ** 32), value, width))
+
+
+def _sdo_mutate(rng, data):
+    data = bytearray(data)
+    for _ in range(rng.choice([1, 1, 2])):
+        k = rng.randrange(5)
+        if len(data) < P.SDO_REQUEST_S.size and k < 4:   # cut already: cut or extend again
+            k = 4
+        if k == 0:                                    # one byte after the magic
+            data[rng.randrange(4, len(data))] = rng.randrange(256)
+        elif k == 1:                                  # op, node, width near their limits
+            data[rng.choice([5, 6, 7])] = rng.choice([0, 1, 2, 3, 4, 7, 8, 9, 255])
+        elif k == 2:                                  # the value: fits its width or not
+            data[16:24] = rng.choice([0, 1, 255, 256, 2 ** 16, 2 ** 32, 2 ** 63]).to_bytes(
+                8, "little")
+        elif k == 3:                                  # the index: a motor object or not
+            data[12:14] = rng.choice([*P.SDO_MOTOR_OBJECTS, 0x6002, 0x5FFF]).to_bytes(
+                2, "little")
+        elif k == 4:                                  # cut or extend
+            n = rng.randrange(4, len(data) + 8)
+            data = data[:n] if n <= len(data) else data + bytes(n - len(data))
+    return bytes(data)
+
+
+def test_firmware_sdo_parser_agrees_with_reference(fw):
+    rng = random.Random(16)
+    seen = {}
+    for i in range(N_RANDOM // 2):
+        nodes = sorted(rng.sample(range(1, 240), rng.randrange(1, 9)))
+        data = _sdo_valid(rng, nodes)
+        if i % 3:
+            data = _sdo_mutate(rng, data)
+        try:
+            ref = P.parse_sdo_request(data, nodes)
+        except P.Reject as e:
+            ref = e.reason
+        q, ids = _Sdo(), bytes(nodes)
+        r = fw.host_sdo_parse(data, len(data), ids, len(ids), ctypes.byref(q))
+        got = P.SDO_REJECTS[r] if r != -1 else P.SdoRequest(q.op, q.node, q.index, q.sub,
+                                                            q.tag, q.value, q.width)
+        assert got == ref, (data.hex(), nodes)
+        key = ref if isinstance(ref, str) else "accepted"
+        seen[key] = seen.get(key, 0) + 1
+    assert set(seen) == set(P.SDO_REJECTS) | {"accepted"}, seen
