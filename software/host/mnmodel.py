@@ -17,10 +17,19 @@ user can run without a board or the Verilator sim (``python -m software.host mod
   whole nodes that fit one datagram;
 - host watchdog: no accepted command for ``watchdog_ms`` of MN time -> every motor the PC
   commanded gets MODE_DISABLE and the feedback carries FB_SAFE until the next accepted command
-  (which may then have any seq, as after boot).
+  (which may then have any seq, as after boot);
+- SDO requests (magic RBYS) checked by :func:`.protocol.parse_sdo_request` (rejects counted by
+  reason in ``sdo_rejects``, no answer), then a read/write of the CN's object dictionary as
+  :mod:`software.powerlink.od` defines it (defaults, access, widths; the motor objects
+  0x6000.. live from the model's motors) taking SDO_CYCLES cycles, answered to the sender
+  with the firmware CN's DS 301 abort codes (od.c: no object, no sub-index, read-only, a
+  length other than the object's); a request to a CN with a transfer running is ``busy``, to
+  a CN in ``offline`` is ``offline``, to a CN in ``sdo_silent`` ends in ``timeout`` after
+  SDO_TIMEOUT_CYCLES.
 
-Not modelled: PRes loss (every node's FB_NODE_PRES is set), NMT boot-up (every CN is
-OPERATIONAL from the start), current limits beyond int16 saturation.
+Not modelled: PRes loss (every node's FB_NODE_PRES is set, but for ``offline`` CNs), NMT
+boot-up (every CN is OPERATIONAL from the start), current limits beyond int16 saturation, the
+CN's PDO-mapping checks on writes of 0x1600/0x1A00/0x1F98 (pl_pdo.c: the model stores them).
 """
 from __future__ import annotations
 
@@ -30,6 +39,8 @@ import threading
 import time
 from collections import Counter
 
+from software.powerlink import od as OD
+
 from . import protocol as P
 
 NMT_OPERATIONAL = 0xFD            # POWERLINK NMT_CS_OPERATIONAL (pl_defs.h ST_OPERATIONAL)
@@ -38,6 +49,14 @@ I16 = (-2 ** 15, 2 ** 15 - 1)
 I32 = P.SETPOINT_RANGE
 CATCH_UP_S = 0.005                # late cycles are made up to this far behind, then dropped
 CURRENT_PER_UNIT = 0.5            # model current (mA-ish) per position unit of error
+SDO_CYCLES = 3                    # cycles per SDO transfer (request and answer in async phases)
+SDO_TIMEOUT_CYCLES = 20           # the MN's SDO client gives up on a silent CN after these
+# DS 301 abort codes the firmware CN's SDO server sends (pl_defs.h ABORT_*)
+ABORT_NO_OBJECT, ABORT_NO_SUBINDEX = 0x06020000, 0x06090011
+ABORT_READ_ONLY, ABORT_LENGTH = 0x06010002, 0x06070010
+# the motor objects: (index, _Motor.record field or _Motor attribute)
+MOTOR_OBJECTS = {0x6000: "setpoint", 0x6001: "mode", 0x6100: "position", 0x6101: "velocity",
+                 0x6102: "displacement", 0x6103: "current", 0x6104: "status"}
 
 
 def _clip(v, lo_hi):
@@ -91,7 +110,17 @@ class MNModel:
             raise ValueError(f"tau_s {tau_s}: must be > 0")
         self.nodes, self.period_s, self.tau_s = nodes, period_s, tau_s
         self.motors = {(n, m): _Motor() for n in nodes for m in range(P.MOTORS)}
+        # each CN's object dictionary: {(index, sub): [od.Sub, value]}; the motor objects
+        # are read from self.motors instead (their entries hold only the Sub)
+        self.od = {n: {(o.index, s.sub): [s, n if s.default == OD.NODEID else s.default]
+                       for o, s in OD.entries()} for n in nodes}
+        self._od_index = {o.index for o in OD.OBJECTS}
         self.rejects = Counter()
+        self.sdo_rejects = Counter()  # SDO requests rejected (no answer), by reason
+        self.sdo_done = Counter()     # SDO results sent, by status
+        self.offline = set()          # configured CNs not in the cycle (tests add to it)
+        self.sdo_silent = set()       # CNs whose SDO server never answers (timeout)
+        self._sdo = {}                # node -> (request, sender, cycle it ends): one per CN
         self.accepted = 0
         self.feedback_sent = 0
         self.cycle = 0
@@ -122,7 +151,10 @@ class MNModel:
         return round(self.cycle * self.period_s * 1e9)
 
     def handle(self, data, addr):
-        """One command datagram (the MN's rules); returns the Command or None (counted)."""
+        """One command datagram (the MN's rules); returns the Command or None (counted).
+        SDO requests (magic RBYS) go to :meth:`handle_sdo`."""
+        if data[:4] == P.SDO_MAGIC:
+            return self.handle_sdo(data, addr)
         try:
             cmd = P.parse_command(data, self.last_seq, self.nodes)
         except P.Reject as r:
@@ -142,6 +174,76 @@ class MNModel:
             m.mode, m.setpoint, m.commanded = e.mode, e.setpoint, True
         return cmd
 
+    # ---- SDO gateway ------------------------------------------------------------------------
+    def handle_sdo(self, data, addr):
+        """One SDO request (the MN's rules): rejected ones are counted and get no answer; a CN
+        busy or offline is answered at once; else the transfer starts (SDO_CYCLES)."""
+        try:
+            req = P.parse_sdo_request(data, self.nodes)
+        except P.Reject as r:
+            self.sdo_rejects[r.reason] += 1
+            return None
+        if req.node in self.offline:
+            self._sdo_answer(req, addr, "offline")
+        elif req.node in self._sdo:
+            self._sdo_answer(req, addr, "busy")
+        else:
+            cycles = SDO_TIMEOUT_CYCLES if req.node in self.sdo_silent else SDO_CYCLES
+            self._sdo[req.node] = (req, addr, self.cycle + cycles)
+        return req
+
+    def _sdo_answer(self, req, addr, status, width=0, abort=0, value=0):
+        res = P.SdoResult(req.op, req.node, P.SDO_STATUS.index(status), req.tag, req.index,
+                          req.sub, width, abort, value)
+        self.sdo_done[status] += 1
+        try:
+            self.sock.sendto(P.pack_sdo_result(res), addr)
+        except OSError:
+            pass
+
+    def od_access(self, req):
+        """The CN's SDO server (firmware od.c's order of checks) -> (abort, width, value)."""
+        entry = self.od[req.node].get((req.index, req.sub))
+        if entry is None:
+            return (ABORT_NO_OBJECT if req.index not in self._od_index else
+                    ABORT_NO_SUBINDEX), 0, 0
+        sub, value = entry
+        size = OD.TYPES[sub.type][2]
+        if req.op == 0:
+            if req.index in MOTOR_OBJECTS:
+                value = self._motor_value(req.node, req.index, req.sub)
+            return 0, size, value % 2 ** (8 * size)
+        if sub.access != "rw":
+            return ABORT_READ_ONLY, 0, 0
+        if req.width != size:
+            return ABORT_LENGTH, 0, 0
+        entry[1] = req.value           # (0x6000/0x6001 never get here: parse_sdo_request)
+        return 0, 0, 0
+
+    def _motor_value(self, node, index, sub):
+        if not 1 <= sub <= P.MOTORS:
+            return self.od[node][(index, sub)][1]      # sub 0: NumberOfEntries
+        m = self.motors[(node, sub - 1)]
+        field = MOTOR_OBJECTS[index]
+        if field in ("setpoint", "mode"):
+            return getattr(m, field)
+        return getattr(m.record(self.safe), field)
+
+    def _sdo_step(self):
+        for node, (req, addr, end) in list(self._sdo.items()):
+            if self.cycle < end:
+                continue
+            del self._sdo[node]
+            if node in self.sdo_silent:
+                self._sdo_answer(req, addr, "timeout")
+                continue
+            abort, width, value = self.od_access(req)
+            if abort:
+                self._sdo_answer(req, addr, "abort", abort=abort)
+            else:
+                self._sdo_answer(req, addr, "ok", width=width if req.op == 0 else 0,
+                                 value=value if req.op == 0 else 0)
+
     def _watchdog(self):
         if self.safe or self._last_accept_ns is None:
             return
@@ -153,7 +255,7 @@ class MNModel:
 
     def feedback(self):
         """This cycle's feedback datagrams."""
-        recs = [P.Node(n, NMT_OPERATIONAL, P.FB_NODE_PRES,
+        recs = [P.Node(n, NMT_OPERATIONAL, 0 if n in self.offline else P.FB_NODE_PRES,
                        tuple(self.motors[(n, k)].record(self.safe) for k in range(P.MOTORS)))
                 for n in self.nodes]
         parts = [recs[i:i + self._per_part] for i in range(0, len(recs), self._per_part)]
@@ -174,6 +276,7 @@ class MNModel:
                     continue
                 self.handle(data, addr)
             self.cycle += 1
+            self._sdo_step()
             self._watchdog()
             alpha = 1.0 - math.exp(-self.period_s / self.tau_s)
             for m in self.motors.values():
@@ -227,4 +330,5 @@ class MNModel:
     def counters(self):
         with self._lock:
             return {"cycle": self.cycle, "accepted": self.accepted, "safe": self.safe,
-                    "feedback_sent": self.feedback_sent, "rejects": dict(self.rejects)}
+                    "feedback_sent": self.feedback_sent, "rejects": dict(self.rejects),
+                    "sdo_rejects": dict(self.sdo_rejects), "sdo_done": dict(self.sdo_done)}
