@@ -11,6 +11,15 @@ address and port of the last accepted command. Datagrams that fail
 :func:`.protocol.parse_feedback` are counted in ``dropped`` (by reason) and skipped, never
 raised into the caller's loop.
 
+The same socket carries the SDO gateway (a CN's object dictionary via the MN's SDO client):
+
+        mn.sdo_read(1, 0x1018, 1)                # -> int (VendorId)
+        mn.sdo_write(1, 0x1006, 0, 1000, width=4)
+
+SDO results arrive among the feedback; whichever thread reads the socket routes them to the
+waiting call by ``tag`` (one reader at a time: ``recv`` in one thread and ``sdo_read`` in
+another both keep working; feedback read while waiting for a result is kept for ``recv``).
+
 Sequence numbers start from the wall clock in 10 us steps (mod 2**32) and count up by one
 per datagram: a program restarted before the MN's watchdog tripped is still "newer" than the
 one before it (which could not have sent more than 100000 datagrams a second).
@@ -18,10 +27,11 @@ one before it (which could not have sent more than 100000 datagrams a second).
 from __future__ import annotations
 
 import json
+import random
 import socket
 import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass
 
 from . import protocol as P
@@ -31,6 +41,38 @@ I32 = P.SETPOINT_RANGE
 CN_IDS = (1, 239)                  # POWERLINK CN node ids
 MOTOR_FIELDS = tuple(name for name, _, _ in P.FB_MOTOR)
 RECORD_FORMAT = "roboy-host-feedback"
+BACKLOG = 4096                     # feedback datagrams kept for recv() while an SDO call reads
+_SLICE = 0.05                      # s: a waiting thread re-checks who reads the socket this often
+
+# DS 301 SDO abort codes (CiA 301 table 22; the firmware CN sends those of pl_defs.h/pl_pdo.c)
+SDO_ABORTS = {
+    0x05030000: "toggle bit not alternated",
+    0x05040000: "SDO protocol timed out",
+    0x05040001: "command specifier not valid or unknown",
+    0x05040005: "out of memory",
+    0x06010000: "unsupported access to an object",
+    0x06010001: "attempt to read a write-only object",
+    0x06010002: "attempt to write a read-only object",
+    0x06020000: "object does not exist in the object dictionary",
+    0x06040041: "object cannot be mapped to the PDO",
+    0x06040042: "the number and length of the mapped objects would exceed the PDO length",
+    0x06040043: "general parameter incompatibility",
+    0x06040047: "general internal incompatibility in the device",
+    0x06060000: "access failed due to a hardware error",
+    0x06070010: "data type does not match, length of service parameter does not match",
+    0x06070012: "data type does not match, length of service parameter too high",
+    0x06070013: "data type does not match, length of service parameter too low",
+    0x06090011: "sub-index does not exist",
+    0x06090030: "value range of parameter exceeded",
+    0x06090031: "value of parameter written too high",
+    0x06090032: "value of parameter written too low",
+    0x06090036: "maximum value is less than minimum value",
+    0x08000000: "general error",
+    0x08000020: "data cannot be transferred or stored to the application",
+    0x08000021: "data cannot be transferred or stored because of local control",
+    0x08000022: "data cannot be transferred or stored because of the present device state",
+    0x08000023: "no object dictionary present",
+}
 
 
 class HostError(Exception):
@@ -77,6 +119,39 @@ def entry(node, motor, mode, setpoint):
                    mode_number(mode), _int_in("setpoint", setpoint, *I32))
 
 
+def sdo_abort_text(code):
+    """``0x06020000 (object does not exist in the object dictionary)``: the code in hex and
+    its DS 301 meaning where known."""
+    meaning = SDO_ABORTS.get(code)
+    return f"0x{code:08x}" + (f" ({meaning})" if meaning else " (not a DS 301 standard code)")
+
+
+def sdo_request(op, node, index, sub, value=0, width=0, tag=0):
+    """A checked :class:`.protocol.SdoRequest` (ValueError naming the bad input): the rules
+    of :func:`.protocol.parse_sdo_request`, so the MN never gets one it rejects unanswered.
+    ``value`` of a write: -2**(8w-1) .. 2**(8w)-1 for width w (negative: two's complement)."""
+    _int_in("node", node, *CN_IDS)
+    _int_in("index", index, 0, 0xFFFF)
+    _int_in("sub", sub, 0, 0xFF)
+    if op == 1:
+        if isinstance(width, bool) or width not in P.SDO_WIDTHS:
+            raise ValueError(f"width {width!r}: one of {', '.join(map(str, P.SDO_WIDTHS))} "
+                             f"bytes")
+        if index in P.SDO_MOTOR_OBJECTS:
+            raise ValueError(f"index 0x{index:04x}: a motor object, written only by the motor "
+                             f"service (set(), guarded by the host watchdog), never by SDO")
+        bits = 8 * width
+        _int_in(f"value (width {width})", value, -2 ** (bits - 1), 2 ** bits - 1)
+        value %= 2 ** bits
+    req = P.SdoRequest(op, node, index, sub, tag, value, width)
+    P.parse_sdo_request(P.pack_sdo_request(req))      # the contract's rules, as a backstop
+    return req
+
+
+class _Closed(Exception):
+    """The client's socket was closed under a reader."""
+
+
 @dataclass(frozen=True)
 class Sample:
     """One feedback datagram and when it arrived (``t_rx``: time.time(), s since the epoch)."""
@@ -116,11 +191,19 @@ class Client:
         except OSError as e:
             self.sock.close()
             raise HostError(f"cannot bind {bind[0]}:{bind[1]}: {e.strerror or e}") from None
-        self.dropped = Counter()          # feedback datagrams not taken, by reason
+        self.dropped = Counter()          # datagrams not taken, by reason
         self.received = 0
         self._seq = int(time.time() * 1e5) % 2 ** 32
         self._lock = threading.Lock()     # seq and sendto from the keep-alive thread too
         self._ka_stop = None
+        # One thread reads the socket at a time (_rx); it routes SDO results to the waiting
+        # calls (_results) and, inside an SDO call, keeps feedback for recv() (_backlog).
+        self._rx = threading.Lock()
+        self._cv = threading.Condition()  # guards the three below and ``dropped``
+        self._pending = {}                # tag -> SdoRequest waiting for its result
+        self._results = {}                # tag -> SdoResult arrived
+        self._backlog = deque()           # (datagram, t_rx) read by an SDO call
+        self._tag = random.getrandbits(32)  # a restarted program's tags differ from the last
 
     # ---- commands --------------------------------------------------------------------------
     def send(self, entries=()):
@@ -177,41 +260,179 @@ class Client:
             self._ka_stop = None
 
     # ---- feedback --------------------------------------------------------------------------
+    def _drop(self, reason):
+        with self._cv:
+            self.dropped[reason] += 1
+
     def take(self, data, t_rx=None):
-        """One received datagram -> Sample, or None (counted in ``dropped``)."""
+        """One received datagram -> Sample, or None (counted in ``dropped``). An SDO result
+        goes to its waiting call (not counted) or, with a tag nobody waits for, is counted
+        as ``sdo_tag``."""
+        if data[:4] == P.SDR_MAGIC:
+            self._route(data)
+            return None
         try:
             fb = P.parse_feedback(data)
         except P.Reject as r:
-            self.dropped[r.reason] += 1
+            self._drop(r.reason)
             return None
         self.received += 1
         return Sample(time.time() if t_rx is None else t_rx, fb)
+
+    def _route(self, data):
+        try:
+            r = P.parse_sdo_result(data)
+        except P.Reject as e:
+            self._drop(f"sdo_{e.reason}")
+            return
+        with self._cv:
+            req = self._pending.get(r.tag)
+            if req is None or r.tag in self._results:
+                self.dropped["sdo_tag"] += 1        # late (after its timeout) or not ours
+            elif (r.op, r.node, r.index, r.sub) != (req.op, req.node, req.index, req.sub):
+                self.dropped["sdo_mismatch"] += 1   # our tag, another request's fields
+            else:
+                self._results[r.tag] = r
+                self._cv.notify_all()
+
+    def _read(self, timeout):
+        """As the socket's one reader: the next datagram from the MN as (data, t_rx), or None
+        after ``timeout`` s or a datagram not from the MN (counted); _Closed."""
+        try:
+            self.sock.settimeout(max(timeout, 1e-4))
+            data, addr = self.sock.recvfrom(65535)
+        except socket.timeout:
+            return None
+        except ConnectionRefusedError:       # ICMP: nothing listens at the MN's port
+            self._drop("refused")
+            return None
+        except OSError as e:
+            if self.sock.fileno() < 0:
+                raise _Closed() from None
+            raise HostError(f"receive: {e.strerror or e}") from None
+        t_rx = time.time()
+        if addr[0] != self.mn[0]:
+            self._drop("sender")             # not our MN: never taken as its feedback
+            return None
+        return data, t_rx
+
+    def _reader(self, timeout, ready):
+        """Read one datagram if no other thread reads the socket: (data, t_rx) or None. While
+        another thread reads, wait up to ``timeout`` for ``ready()`` (called with _cv held:
+        what that reader hands over) or for the reading to be free, and return None."""
+        if not self._rx.acquire(blocking=False):
+            with self._cv:
+                if not ready():
+                    self._cv.wait(timeout)
+            return None
+        try:
+            return self._read(timeout)
+        finally:
+            self._rx.release()
+            with self._cv:
+                self._cv.notify_all()       # a waiting thread may take over the reading
 
     def recv(self, timeout=1.0):
         """The next valid feedback datagram, or None after ``timeout`` s."""
         end = time.monotonic() + timeout
         while True:
+            with self._cv:
+                while self._backlog:
+                    s = self.take(*self._backlog.popleft())
+                    if s is not None:
+                        return s
             left = end - time.monotonic()
             if left <= 0:
                 return None
             try:
-                self.sock.settimeout(left)
-                data, addr = self.sock.recvfrom(65535)
-            except socket.timeout:
+                got = self._reader(left, lambda: bool(self._backlog))
+            except _Closed:
                 return None
-            except ConnectionRefusedError:   # ICMP: nothing listens at the MN's port
-                self.dropped["refused"] += 1
-                continue
+            if got is not None:
+                s = self.take(*got)
+                if s is not None:
+                    return s
+
+    # ---- SDO gateway -------------------------------------------------------------------------
+    def sdo_read(self, node, index, sub, timeout=1.0, signed=False):
+        """Read object ``index``/``sub`` (0..0xFFFF / 0..255) of CN ``node`` through the MN's
+        SDO client; returns the value as the CN sent it (unsigned; ``signed``: two's
+        complement of its width). HostError on an abort (the code and its meaning), a CN that
+        is busy, offline or silent, or no result within ``timeout`` s."""
+        r = self._sdo(sdo_request(0, node, index, sub), timeout)
+        if signed and r.width and r.value >> (8 * r.width - 1):
+            return r.value - 2 ** (8 * r.width)
+        return r.value
+
+    def sdo_write(self, node, index, sub, value, width=4, timeout=1.0):
+        """Write ``value`` (``width`` 1, 2, 4 or 8 bytes: the object's size, else the CN aborts
+        0x06070010) to ``index``/``sub`` of CN ``node``; not the motor objects 0x6000/0x6001
+        (use set()). Errors as :meth:`sdo_read`."""
+        self._sdo(sdo_request(1, node, index, sub, value, width), timeout)
+
+    def _next_tag(self):
+        with self._cv:
+            self._tag = (self._tag + 1) % 2 ** 32
+            while self._tag in self._pending:
+                self._tag = (self._tag + 1) % 2 ** 32
+            return self._tag
+
+    def _sdo(self, req, timeout):
+        if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or \
+                not timeout > 0:
+            raise ValueError(f"timeout {timeout!r}: seconds, > 0")
+        tag = self._next_tag()
+        req = P.SdoRequest(req.op, req.node, req.index, req.sub, tag, req.value, req.width)
+        what = (f"SDO {P.SDO_OPS[req.op]} of CN {req.node} 0x{req.index:04x}/{req.sub}"
+                f" via the MN at {self.mn[0]}:{self.mn[1]}")
+        with self._cv:
+            self._pending[tag] = req
+        try:
+            try:
+                self.sock.sendto(P.pack_sdo_request(req), self.mn)
             except OSError as e:
-                if self.sock.fileno() < 0:
-                    return None
-                raise HostError(f"receive: {e.strerror or e}") from None
-            if addr[0] != self.mn[0]:
-                self.dropped["sender"] += 1  # not our MN: never taken as its feedback
-                continue
-            s = self.take(data)
-            if s is not None:
-                return s
+                raise HostError(f"{what}: cannot send: {e.strerror or e}") from None
+            end = time.monotonic() + timeout
+            while True:
+                with self._cv:
+                    r = self._results.pop(tag, None)
+                if r is not None:
+                    break
+                left = end - time.monotonic()
+                if left <= 0:
+                    raise HostError(f"{what}: no result within {timeout} s (is the MN "
+                                    f"running? it may have rejected the request: see its "
+                                    f"console `pl host`)")
+                try:
+                    got = self._reader(min(left, _SLICE), lambda: tag in self._results)
+                except _Closed:
+                    raise HostError(f"{what}: the client was closed") from None
+                if got is None:
+                    continue
+                if got[0][:4] == P.SDR_MAGIC:
+                    self._route(got[0])
+                    continue
+                with self._cv:                  # feedback: recv() takes it later
+                    self._backlog.append(got)
+                    if len(self._backlog) > BACKLOG:
+                        self._backlog.popleft()
+                        self.dropped["backlog"] += 1
+                    self._cv.notify_all()
+        finally:
+            with self._cv:
+                self._pending.pop(tag, None)
+                self._results.pop(tag, None)
+        status = P.SDO_STATUS[r.status]
+        if status == "abort":
+            raise HostError(f"{what}: the CN aborted: {sdo_abort_text(r.abort)}")
+        if status == "timeout":
+            raise HostError(f"{what}: timeout: the CN did not answer the MN's SDO client")
+        if status == "busy":
+            raise HostError(f"{what}: busy: another SDO transfer to CN {req.node} is running "
+                            f"(try again)")
+        if status == "offline":
+            raise HostError(f"{what}: offline: CN {req.node} is not in the MN's cycle")
+        return r
 
     def stream(self, duration=None, timeout=1.0, callback=None):
         """Yield Samples until ``duration`` s passed (None: forever); stops early when no
