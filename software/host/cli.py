@@ -1,4 +1,4 @@
-"""``python -m software.host status|set|stream|record|model|ros``: the PC side on the command
+"""``python -m software.host status|set|stream|record|sdo|model|ros``: the PC side on the command
 line. Anything a user can type wrong ends as one ``error:`` line and exit code 2."""
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import sys
 import time
 
 from . import protocol as P
-from .client import Client, HostError, Recorder, entry
+from .client import Client, HostError, Recorder, entry, sdo_request
 
 EXIT_USAGE = 2
 
@@ -18,7 +18,7 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"error: {message} (see {self.prog} --help)\n")
 
 
-def _common(p):
+def _common(p, commands=True):
     p.add_argument("--mn", default="127.0.0.1", help="the MN's host-port address "
                    "(default 127.0.0.1: the model or the sim's forwarded port)")
     p.add_argument("--port", type=int, default=P.COMMAND_PORT,
@@ -27,7 +27,10 @@ def _common(p):
                    help="local address:port to send from and receive feedback on "
                         "(default 0.0.0.0:0, any)")
     p.add_argument("--timeout", type=float, default=1.0,
-                   help="seconds to wait for the MN's feedback (default 1.0)")
+                   help="seconds to wait for the MN's feedback (default 1.0)" if commands else
+                   "seconds to wait for the MN's SDO result (default 1.0)")
+    if not commands:                   # an SDO request carries no watchdog / feedback setting
+        return
     p.add_argument("--watchdog-ms", type=int, default=None,
                    help=f"host watchdog to set at the MN, {P.WATCHDOG_RANGE[0]}.."
                         f"{P.WATCHDOG_RANGE[1]} ms (default: leave it, the MN boots with "
@@ -49,8 +52,9 @@ def _hostport(text, what):
 def _client(a):
     if a.timeout <= 0:
         raise ValueError(f"--timeout {a.timeout}: must be > 0")
-    return Client(a.mn, a.port, bind=_hostport(a.bind, "--bind"), watchdog_ms=a.watchdog_ms,
-                  feedback_every=a.every)
+    return Client(a.mn, a.port, bind=_hostport(a.bind, "--bind"),
+                  watchdog_ms=getattr(a, "watchdog_ms", None),
+                  feedback_every=getattr(a, "every", None))
 
 
 def _motor_line(key, m):
@@ -171,6 +175,30 @@ def _stopped(c, a, started):
                         f"{a.timeout} s)")
 
 
+def _int(text, what):
+    try:
+        return int(text, 0)
+    except ValueError:
+        raise ValueError(f"{what} {text!r}: an integer (decimal or 0x hex)") from None
+
+
+def cmd_sdo(a):
+    node, index, sub = _int(a.node, "NODE"), _int(a.index, "INDEX"), _int(a.sub, "SUB")
+    value = _int(a.value, "VALUE") if a.op == "write" else 0
+    # the contract's checks before a socket is opened: a bad argument is the error shown
+    sdo_request(1 if a.op == "write" else 0, node, index, sub, value, getattr(a, "width", 0))
+    where = f"CN {node} 0x{index:04x}/{sub}"
+    if a.op == "read":
+        with _client(a) as c:
+            v = c.sdo_read(node, index, sub, timeout=a.timeout, signed=a.signed)
+        print(f"{where} = {v} (0x{v % 2 ** 64:x})")
+    else:
+        with _client(a) as c:
+            c.sdo_write(node, index, sub, value, width=a.width, timeout=a.timeout)
+        print(f"{where} := {value} ({a.width} bytes): ok")
+    return 0
+
+
 def cmd_model(a):
     from .mnmodel import MNModel
     try:
@@ -235,6 +263,25 @@ def parser():
             s.add_argument("--motors", default=None,
                            help="NODE:MOTOR[,...] to print (default: all)")
         s.set_defaults(func=func)
+    s = sub.add_parser("sdo", help="read/write one object of a CN's object dictionary (via the "
+                       "MN's SDO client)")
+    ops = s.add_subparsers(dest="op", required=True, parser_class=_Parser, metavar="read|write")
+    for op, what in (("read", "read an object, print its value"),
+                     ("write", "write an object (not the motor objects 0x6000/0x6001)")):
+        o = ops.add_parser(op, help=what)
+        _common(o, commands=False)
+        o.add_argument("node", help="CN id (1..239)")
+        o.add_argument("index", help="object index, decimal or 0x hex (e.g. 0x1018)")
+        o.add_argument("sub", help="sub-index 0..255")
+        if op == "read":
+            o.add_argument("--signed", action="store_true",
+                           help="print the value as a signed integer of its width (default: "
+                                "unsigned)")
+        else:
+            o.add_argument("value", help="value, decimal or 0x hex (negative: two's complement)")
+            o.add_argument("--width", type=int, choices=P.SDO_WIDTHS, default=4,
+                           help="the value's bytes: the object's size, 1, 2, 4 or 8 (default 4)")
+        o.set_defaults(func=cmd_sdo)
     s = sub.add_parser("model", help="run the behavioural MN model (software/host/mnmodel.py)")
     s.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
     s.add_argument("--port", type=int, default=P.COMMAND_PORT,
