@@ -174,3 +174,135 @@ def test_port_in_use_raises():
     with MNModel(port=0) as m:
         with pytest.raises(OSError):
             MNModel(port=m.address[1])
+
+
+# ---- SDO gateway --------------------------------------------------------------------------
+
+from software.host import mnmodel  # noqa: E402
+from software.powerlink import od as OD  # noqa: E402
+
+
+def sdo(m, pc, op, node, index, sub, value=0, width=0, tag=1, cycles=50):
+    """Send one request, step until its result (or ``cycles``); returns (SdoResult or None,
+    cycles it took)."""
+    pc.sendto(P.pack_sdo_request(P.SdoRequest(op, node, index, sub, tag, value, width)),
+              m.address)
+    for k in range(1, cycles + 1):
+        m.step()
+        pc.settimeout(0)
+        try:
+            while True:
+                d = pc.recv(2048)
+                if d[:4] == P.SDR_MAGIC:
+                    return P.parse_sdo_result(d), k
+        except BlockingIOError:
+            pass
+        finally:
+            pc.settimeout(1.0)
+    return None, cycles
+
+
+def test_sdo_read_identity_is_od_default_and_takes_cycles(mn):
+    m, pc = mn
+    vendor = next(s for o, s in OD.entries() if (o.index, s.sub) == (0x1018, 1)).default
+    product = next(s for o, s in OD.entries() if (o.index, s.sub) == (0x1018, 2)).default
+    r, k = sdo(m, pc, 0, 2, 0x1018, 1, tag=77)
+    assert r == P.SdoResult(0, 2, 0, 77, 0x1018, 1, 4, 0, vendor)
+    assert k == mnmodel.SDO_CYCLES
+    assert sdo(m, pc, 0, 2, 0x1018, 2)[0].value == product
+    assert sdo(m, pc, 0, 3, 0x1018, 4)[0].value == 3             # SerialNo = $NODEID
+    r = sdo(m, pc, 0, 1, 0x1F98, 8)[0]
+    assert (r.width, r.abort, r.value) == (2, 0, 300)            # a U16: width 2
+    assert sdo(m, pc, 0, 1, 0x1600, 0)[0].value == len(OD.DEFAULT_RPDO)
+
+
+def test_sdo_write_and_read_back_per_cn(mn):
+    m, pc = mn
+    r, _ = sdo(m, pc, 1, 1, 0x1006, 0, 2500, 4, tag=5)
+    assert (r.status, r.width, r.value) == (0, 0, 0)
+    assert sdo(m, pc, 0, 1, 0x1006, 0)[0].value == 2500
+    assert sdo(m, pc, 0, 2, 0x1006, 0)[0].value == 0             # another CN's own OD
+    assert sdo(m, pc, 1, 1, 0x1600, 1, 2 ** 64 - 1, 8)[0].status == 0
+    r = sdo(m, pc, 0, 1, 0x1600, 1)[0]
+    assert (r.width, r.abort, r.value) == (8, 0, 2 ** 64 - 1)
+
+
+@pytest.mark.parametrize("op, index, sub, value, width, abort", [
+    (0, 0x2000, 0, 0, 0, mnmodel.ABORT_NO_OBJECT),
+    (1, 0x2000, 0, 1, 4, mnmodel.ABORT_NO_OBJECT),
+    (0, 0x1018, 5, 0, 0, mnmodel.ABORT_NO_SUBINDEX),
+    (0, 0x6100, 13, 0, 0, mnmodel.ABORT_NO_SUBINDEX),
+    (1, 0x1018, 1, 1, 4, mnmodel.ABORT_READ_ONLY),      # const
+    (1, 0x1001, 0, 1, 1, mnmodel.ABORT_READ_ONLY),      # ro
+    (1, 0x6100, 1, 1, 4, mnmodel.ABORT_READ_ONLY),      # a PRes motor object
+    (1, 0x1006, 0, 1, 2, mnmodel.ABORT_LENGTH),         # a U32 written with 2 bytes
+    (1, 0x1F98, 8, 1, 4, mnmodel.ABORT_LENGTH),         # a U16 written with 4
+])
+def test_sdo_aborts_with_ds301_codes(mn, op, index, sub, value, width, abort):
+    m, pc = mn
+    before = m.od[1][(0x1006, 0)][1]
+    r, _ = sdo(m, pc, op, 1, index, sub, value, width)
+    assert (r.status, r.abort, r.width, r.value) == (1, abort, 0, 0)
+    assert m.od[1][(0x1006, 0)][1] == before
+
+
+def test_sdo_motor_objects_are_the_models_motors(mn):
+    m, pc = mn
+    send(m, pc, cmd(1, [(2, 4, 0, -700)], watchdog_ms=1000))
+    for _ in range(200):
+        m.step()
+    assert sdo(m, pc, 0, 2, 0x6000, 5)[0].value == 2 ** 32 - 700   # I32, two's complement
+    assert sdo(m, pc, 0, 2, 0x6001, 5)[0].value == 0
+    assert sdo(m, pc, 0, 2, 0x6001, 6)[0].value == P.MODE_DISABLE
+    pos = sdo(m, pc, 0, 2, 0x6100, 5)[0]
+    assert pos.width == 4 and pos.value - 2 ** 32 == round(m.state(2, 4)[2])
+    status = sdo(m, pc, 0, 2, 0x6104, 5)[0].value
+    assert status & mnmodel.ST_ENABLED
+    assert sdo(m, pc, 0, 2, 0x6100, 0)[0].value == P.MOTORS           # NumberOfEntries
+
+
+@pytest.mark.parametrize("req, reason", [
+    (P.SdoRequest(0, 4, 0x1018, 1), "sdo_node"),                  # not one of the model's CNs
+    (P.SdoRequest(1, 1, 0x6000, 1, value=5, width=4), "sdo_motor"),
+    (P.SdoRequest(1, 1, 0x1006, 0, value=5, width=3), "sdo_width"),
+    (P.SdoRequest(0, 1, 0x1006, 0, value=5), "sdo_width"),
+    (P.SdoRequest(2, 1, 0x1006, 0), "sdo_op"),
+])
+def test_sdo_rejects_counted_and_unanswered(mn, req, reason):
+    m, pc = mn
+    r, _ = sdo(m, pc, req.op, req.node, req.index, req.sub, req.value, req.width, cycles=30)
+    assert r is None
+    assert m.sdo_rejects == {reason: 1} and not m.rejects
+    pc.sendto(P.pack_sdo_request(P.SdoRequest(0, 1, 0x1018, 1))[:20], m.address)
+    assert sdo(m, pc, 0, 1, 0x1018, 1, cycles=30)[0].status == 0
+    assert m.sdo_rejects == {reason: 1, "sdo_length": 1}
+
+
+def test_sdo_busy_offline_timeout(mn):
+    m, pc = mn
+    for tag in (1, 2):        # two requests to one CN in one cycle: the second is busy
+        pc.sendto(P.pack_sdo_request(P.SdoRequest(0, 1, 0x1018, 1, tag)), m.address)
+    other = P.pack_sdo_request(P.SdoRequest(0, 2, 0x1018, 1, 3))   # another CN is not busy
+    pc.sendto(other, m.address)
+    got = {}
+    for _ in range(10):
+        m.step()
+        pc.settimeout(0)
+        try:
+            while True:
+                d = pc.recv(2048)
+                if d[:4] == P.SDR_MAGIC:
+                    r = P.parse_sdo_result(d)
+                    got[r.tag] = r
+        except BlockingIOError:
+            pass
+    assert P.SDO_STATUS[got[2].status] == "busy" and got[1].status == 0 and got[3].status == 0
+    pc.settimeout(1.0)
+    m.offline.add(3)
+    r, k = sdo(m, pc, 0, 3, 0x1018, 1)
+    assert P.SDO_STATUS[r.status] == "offline" and k == 1
+    m.sdo_silent.add(2)
+    r, k = sdo(m, pc, 1, 2, 0x1006, 0, 9, 4)
+    assert P.SDO_STATUS[r.status] == "timeout" and k == mnmodel.SDO_TIMEOUT_CYCLES
+    assert m.od[2][(0x1006, 0)][1] == 0
+    assert m.sdo_done == {"ok": 2, "busy": 1, "offline": 1, "timeout": 1}

@@ -90,3 +90,77 @@ def test_feedback_round_trip_and_truncations():
             p.parse_feedback(d[:n])
     with pytest.raises(p.Reject, match="length"):
         p.parse_feedback(d + b"\0")
+
+
+# ---- SDO gateway datagrams ----------------------------------------------------------------
+
+def _sdoq(**kw):
+    base = dict(op=1, node=3, index=0x1006, sub=0, tag=0xA1B2C3D4, value=1000, width=4)
+    base.update(kw)
+    return p.SdoRequest(**base)
+
+
+def test_sdo_request_bit_exact_and_round_trip():
+    d = p.pack_sdo_request(_sdoq())
+    assert d == (b"RBYS\x01\x01\x03\x04" + bytes.fromhex("d4c3b2a1") + b"\x06\x10\x00\x00"
+                 + (1000).to_bytes(8, "little"))
+    assert len(d) == p.SDO_REQUEST_S.size == 24
+    assert p.parse_sdo_request(d, nodes=[3]) == _sdoq()
+    read = _sdoq(op=0, value=0, width=0, index=0x6000, sub=12)   # motor objects: reads are fine
+    assert p.parse_sdo_request(p.pack_sdo_request(read), nodes=[3]) == read
+    w8 = _sdoq(width=8, value=2 ** 64 - 1)
+    assert p.parse_sdo_request(p.pack_sdo_request(w8), nodes=[3]) == w8
+
+
+def test_sdo_result_bit_exact_and_round_trip():
+    r = p.SdoResult(op=0, node=2, status=1, tag=7, index=0x1018, sub=9, width=0,
+                    abort=0x06090011, value=0)
+    d = p.pack_sdo_result(r)
+    assert d == (b"RBYR\x01\x00\x02\x01" + (7).to_bytes(4, "little") + b"\x18\x10\x09\x00"
+                 + (0x06090011).to_bytes(4, "little") + bytes(8))
+    assert len(d) == p.SDO_RESULT_S.size == 28
+    assert p.parse_sdo_result(d) == r
+    ok = p.SdoResult(0, 2, 0, 2 ** 32 - 1, 0x1018, 1, 4, 0, 0x52420001)
+    assert p.parse_sdo_result(p.pack_sdo_result(ok)) == ok
+    for n in range(len(d)):
+        with pytest.raises(p.Reject):
+            p.parse_sdo_result(d[:n])
+    for bad, reason in ((d + b"\0", "length"), (b"RBYF" + d[4:], "magic"),
+                        (d[:4] + b"\x02" + d[5:], "version"),
+                        (d[:7] + bytes([len(p.SDO_STATUS)]) + d[8:], "length")):
+        with pytest.raises(p.Reject) as e:
+            p.parse_sdo_result(bad)
+        assert e.value.reason == reason
+
+
+def _set(d, at, raw):
+    return d[:at] + raw + d[at + len(raw):]
+
+
+@pytest.mark.parametrize("data, reason", [
+    (p.pack_sdo_request(_sdoq())[:23], "sdo_length"),
+    (p.pack_sdo_request(_sdoq()) + b"\0", "sdo_length"),
+    (_set(p.pack_sdo_request(_sdoq()), 4, b"\x02"), "sdo_version"),
+    (_set(p.pack_sdo_request(_sdoq()), 5, b"\x02"), "sdo_op"),
+    (_set(p.pack_sdo_request(_sdoq()), 6, b"\x04"), "sdo_node"),            # not configured
+    (_set(p.pack_sdo_request(_sdoq()), 6, b"\x00"), "sdo_node"),
+    (p.pack_sdo_request(_sdoq(width=3)), "sdo_width"),
+    (p.pack_sdo_request(_sdoq(width=0)), "sdo_width"),
+    (p.pack_sdo_request(_sdoq(width=1, value=256)), "sdo_width"),            # beyond its bytes
+    (p.pack_sdo_request(_sdoq(width=2, value=0x10000)), "sdo_width"),
+    (p.pack_sdo_request(_sdoq(op=0, width=4, value=0)), "sdo_width"),        # a read says 0
+    (p.pack_sdo_request(_sdoq(op=0, width=0, value=1)), "sdo_width"),
+    (p.pack_sdo_request(_sdoq(index=0x6000, sub=1)), "sdo_motor"),
+    (p.pack_sdo_request(_sdoq(index=0x6001, sub=1, width=1, value=0)), "sdo_motor"),
+    (_set(p.pack_sdo_request(_sdoq()), 15, b"\x01"), "sdo_reserved"),
+    (b"RBYC" + p.pack_sdo_request(_sdoq())[4:], "magic"),
+])
+def test_sdo_request_rejects(data, reason):
+    with pytest.raises(p.Reject) as e:
+        p.parse_sdo_request(data, nodes=[3])
+    assert e.value.reason == reason
+
+
+def test_every_sdo_reject_reason_is_tested():
+    reasons = {r for _, r in test_sdo_request_rejects.pytestmark[0].args[1]}
+    assert reasons >= set(p.SDO_REJECTS)
