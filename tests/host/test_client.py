@@ -2,6 +2,7 @@
 import json
 import random
 import socket
+import threading
 import time
 
 import pytest
@@ -220,3 +221,199 @@ def test_fuzz_over_the_socket_never_breaks_the_stream(client):
     finally:
         junk.close()
     assert len(got) > 20 and sum(client.dropped.values()) > 100
+
+
+# ---- SDO gateway --------------------------------------------------------------------------
+
+from software.host.client import SDO_ABORTS, sdo_request  # noqa: E402
+from software.host import mnmodel  # noqa: E402
+from software.powerlink import od as OD  # noqa: E402
+
+
+def _default(index, sub):
+    return next(s.default for o, s in OD.entries() if (o.index, s.sub) == (index, sub))
+
+
+def test_sdo_read_identity_and_write_read_back(mn, client):
+    assert client.sdo_read(1, 0x1018, 1) == _default(0x1018, 1)
+    assert client.sdo_read(2, 0x1018, 2) == _default(0x1018, 2)
+    assert client.sdo_read(2, 0x1018, 4) == 2                     # $NODEID
+    client.sdo_write(2, 0x1C14, 0, 40_000_000)
+    assert client.sdo_read(2, 0x1C14, 0) == 40_000_000
+    client.sdo_write(1, 0x1F98, 7, 0xAB, width=1)
+    assert client.sdo_read(1, 0x1F98, 7) == 0xAB
+    client.sdo_write(1, 0x1600, 3, -1, width=8)                   # two's complement
+    assert client.sdo_read(1, 0x1600, 3) == 2 ** 64 - 1
+    assert client.sdo_read(1, 0x1600, 3, signed=True) == -1
+    assert client.sdo_read(1, 0x1018, 2, signed=True) == _default(0x1018, 2)   # sign bit 0
+    assert not client.dropped and mn.sdo_done == {"ok": 11}
+
+
+@pytest.mark.parametrize("call, code", [
+    (lambda c: c.sdo_read(1, 0x2000, 0), 0x06020000),
+    (lambda c: c.sdo_read(1, 0x1018, 9), 0x06090011),
+    (lambda c: c.sdo_write(1, 0x1018, 1, 5), 0x06010002),
+    (lambda c: c.sdo_write(1, 0x6104, 1, 5, width=2), 0x06010002),
+    (lambda c: c.sdo_write(1, 0x1006, 0, 5, width=2), 0x06070010),
+])
+def test_sdo_aborts_name_the_code_and_its_meaning(client, call, code):
+    with pytest.raises(HostError) as e:
+        call(client)
+    msg = str(e.value)
+    assert f"0x{code:08x} ({SDO_ABORTS[code]})" in msg and "CN 1" in msg, msg
+
+
+def test_sdo_abort_meanings_of_the_brief():
+    assert "write-only" in SDO_ABORTS[0x06010001] and "read-only" in SDO_ABORTS[0x06010002]
+    assert "does not exist" in SDO_ABORTS[0x06020000]
+    assert "sub-index does not exist" in SDO_ABORTS[0x06090011]
+    assert "length" in SDO_ABORTS[0x06070010]
+
+
+def test_sdo_busy_offline_timeout_and_no_answer(mn, client):
+    mn.offline.add(2)
+    with pytest.raises(HostError, match="offline: CN 2 is not in the MN's cycle"):
+        client.sdo_read(2, 0x1018, 1)
+    mn.offline.clear()
+    mn.sdo_silent.add(1)
+    with pytest.raises(HostError, match="timeout: the CN did not answer"):
+        client.sdo_read(1, 0x1018, 1)
+    # a transfer of another client is running (the silent CN's: SDO_TIMEOUT_CYCLES): busy
+    with Client("127.0.0.1", mn.address[1]) as other:
+        errors = []
+
+        def first():
+            try:
+                other.sdo_read(1, 0x1018, 1)
+            except HostError as e:
+                errors.append(str(e))
+        t = threading.Thread(target=first)
+        t.start()
+        assert _until(lambda: 1 in mn._sdo, 2.0)
+        with pytest.raises(HostError, match="busy: another SDO transfer to CN 1"):
+            client.sdo_read(1, 0x1018, 1)
+        t.join()
+        assert len(errors) == 1 and "timeout" in errors[0]
+    mn.sdo_silent.clear()
+    t0 = time.monotonic()       # node 3 is not one of the model's CNs: rejected, no answer
+    with pytest.raises(HostError, match=r"no result within 0.3 s .*rejected.*`pl host`"):
+        client.sdo_read(3, 0x1018, 1, timeout=0.3)
+    assert 0.3 <= time.monotonic() - t0 < 1.0
+    assert mn.sdo_rejects == {"sdo_node": 1}
+
+
+@pytest.mark.parametrize("call, bad", [
+    (lambda c: c.sdo_read(0, 0x1018, 1), "node 0"),
+    (lambda c: c.sdo_read(240, 0x1018, 1), "node 240"),
+    (lambda c: c.sdo_read(1, 0x10000, 1), "index 65536"),
+    (lambda c: c.sdo_read(1, -1, 1), "index -1"),
+    (lambda c: c.sdo_read(1, 0x1018, 256), "sub 256"),
+    (lambda c: c.sdo_read(1, "0x1018", 1), "index '0x1018'"),
+    (lambda c: c.sdo_read(1, 0x1018, 1, timeout=0), "timeout 0"),
+    (lambda c: c.sdo_write(1, 0x1006, 0, 1, width=3), "width 3"),
+    (lambda c: c.sdo_write(1, 0x1006, 0, 1, width=0), "width 0"),
+    (lambda c: c.sdo_write(1, 0x1006, 0, 256, width=1), "value (width 1) 256"),
+    (lambda c: c.sdo_write(1, 0x1006, 0, -129, width=1), "value (width 1) -129"),
+    (lambda c: c.sdo_write(1, 0x1006, 0, 2 ** 32, width=4), f"value (width 4) {2 ** 32}"),
+    (lambda c: c.sdo_write(1, 0x1006, 0, 1.5), "value (width 4) 1.5"),
+    (lambda c: c.sdo_write(1, 0x6000, 1, 5), "index 0x6000: a motor object"),
+    (lambda c: c.sdo_write(1, 0x6001, 1, 0, width=1), "index 0x6001: a motor object"),
+])
+def test_sdo_bad_arguments_are_never_sent(mn, client, call, bad):
+    sent = []
+    real = client.sock.sendto
+    client.sock = _Spy(client.sock, sent)
+    try:
+        with pytest.raises(ValueError) as e:
+            call(client)
+    finally:
+        client.sock = real.__self__
+    assert bad in str(e.value) and not sent
+    assert not mn.sdo_rejects
+
+
+class _Spy:
+    def __init__(self, sock, sent):
+        self._sock, self._sent = sock, sent
+
+    def sendto(self, data, addr):
+        self._sent.append(data)
+        return self._sock.sendto(data, addr)
+
+    def __getattr__(self, name):
+        return getattr(self._sock, name)
+
+
+def test_sdo_request_takes_exactly_the_contracts_rules():
+    rng = random.Random(3)
+    for _ in range(3000):
+        op, width = rng.randrange(2), rng.choice(P.SDO_WIDTHS)
+        args = (op, rng.randint(1, 239), rng.randrange(0x10000), rng.randrange(256),
+                rng.randint(-2 ** (8 * width - 1), 2 ** (8 * width) - 1) if op else 0,
+                width if op else 0)
+        try:
+            r = sdo_request(*args)
+        except ValueError:
+            assert op == 1 and args[2] in P.SDO_MOTOR_OBJECTS
+            continue
+        assert P.parse_sdo_request(P.pack_sdo_request(r)) == r
+
+
+def test_sdo_results_with_unknown_tags_are_counted_and_dropped(mn, client):
+    client.sdo_read(1, 0x1018, 1)            # a result it waited for: not a drop
+    assert not client.dropped
+    port = client.sock.getsockname()[1]
+    forged = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        for tag in (1, 2, 3):
+            forged.sendto(P.pack_sdo_result(P.SdoResult(0, 1, 0, tag, 0x1018, 1, 4, 0, 9)),
+                          ("127.0.0.1", port))
+        forged.sendto(b"RBYR\x01short", ("127.0.0.1", port))
+        assert client.sdo_read(2, 0x1018, 4) == 2            # the forged ones are not taken
+        client.start_keepalive()
+        client.wait_ack(client.keepalive())
+        assert _until(lambda: client.recv(0.1) and client.dropped["sdo_tag"] == 3, 3.0)
+    finally:
+        forged.close()
+    assert client.dropped == {"sdo_tag": 3, "sdo_length": 1}
+
+
+def test_sdo_results_of_a_timed_out_call_arriving_late_are_dropped(mn, client):
+    mn.sdo_silent.add(1)        # the answer (timeout status) comes after SDO_TIMEOUT_CYCLES
+    with pytest.raises(HostError, match="no result within"):
+        client.sdo_read(1, 0x1018, 1, timeout=0.005)
+    assert _until(lambda: (client.sdo_read(2, 0x1018, 1, timeout=0.2) is not None
+                           and client.dropped["sdo_tag"] == 1), 3.0)
+
+
+def test_feedback_keeps_flowing_during_sdo_calls(mn, client):
+    client.start_keepalive()
+    client.wait_ack(client.keepalive())
+    got, stop = [], threading.Event()
+
+    def loop():
+        while not stop.is_set():
+            s = client.recv(0.5)
+            if s is not None:
+                got.append(s)
+    t = threading.Thread(target=loop)
+    t.start()
+    try:
+        t0 = time.monotonic()
+        for k in range(40):              # from this thread while the other reads feedback
+            client.sdo_write(1, 0x1006, 0, k)
+            assert client.sdo_read(1, 0x1006, 0) == k
+        took = time.monotonic() - t0
+    finally:
+        stop.set()
+        t.join()
+    cycles = [s.feedback.cycle for s in got]
+    assert len(got) > 0.5 * took * 1000 and cycles == sorted(cycles)
+    assert not client.dropped, client.dropped
+    # single thread: feedback that arrived during an SDO call is kept for recv()
+    n = client.received
+    for _ in range(5):
+        client.sdo_read(2, 0x1018, 4)
+    first = client.recv(0.5)
+    assert first is not None and client.received == n + 1
+    assert all(s.feedback.cycle > first.feedback.cycle for s in client.stream(duration=0.05))
