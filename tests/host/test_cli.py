@@ -46,8 +46,10 @@ def one_error(r):
 def test_every_option_has_help_with_its_default():
     p = parser()
     sub = next(a for a in p._actions if a.dest == "cmd")
-    assert set(sub.choices) == {"status", "set", "stream", "record", "model", "ros"}
-    for name, sp in sub.choices.items():
+    assert set(sub.choices) == {"status", "set", "stream", "record", "sdo", "model", "ros"}
+    ops = next(a for a in sub.choices["sdo"]._actions if a.dest == "op")
+    assert set(ops.choices) == {"read", "write"}
+    for name, sp in [*sub.choices.items(), *(("sdo " + k, v) for k, v in ops.choices.items())]:
         for a in sp._actions:
             if a.option_strings and a.dest != "help":
                 assert a.help and "default" in a.help, (name, a.option_strings)
@@ -175,3 +177,49 @@ def test_port_in_use(mn):
     finally:
         s.close()
     assert "cannot bind" in msg and "in use" in msg
+
+
+def test_sdo_read_write(mn):
+    from software.powerlink import od
+    vendor = next(s.default for o, s in od.entries() if (o.index, s.sub) == (0x1018, 1))
+    r = run("sdo", "read", "1", "0x1018", "1", "--port", mn.address[1])
+    assert r.returncode == 0, r.stderr
+    assert r.stdout == f"CN 1 0x1018/1 = {vendor} (0x{vendor:x})\n"
+    r = run("sdo", "write", "3", "0x1F98", "7", "0x2a", "--width", "1", "--port", mn.address[1])
+    assert r.returncode == 0 and r.stdout == "CN 3 0x1f98/7 := 42 (1 bytes): ok\n", r.stderr
+    r = run("sdo", "read", "3", str(0x1F98), "7", "--port", mn.address[1])
+    assert r.stdout == "CN 3 0x1f98/7 = 42 (0x2a)\n"
+    r = run("sdo", "write", "2", "0x1600", "1", "-2", "--width", "8", "--port", mn.address[1])
+    assert r.returncode == 0, r.stderr
+    r = run("sdo", "read", "2", "0x1600", "1", "--signed", "--port", mn.address[1])
+    assert r.stdout == f"CN 2 0x1600/1 = -2 (0x{2 ** 64 - 2:x})\n"
+
+
+@pytest.mark.parametrize("args, says", [
+    (("sdo", "read", "1", "0x2000", "0"), "aborted: 0x06020000 (object does not exist"),
+    (("sdo", "read", "1", "0x1018", "5"), "aborted: 0x06090011 (sub-index does not exist)"),
+    (("sdo", "write", "1", "0x1018", "1", "5"), "0x06010002 (attempt to write a read-only"),
+    (("sdo", "write", "1", "0x1006", "0", "5", "--width", "2"), "0x06070010 (data type"),
+    (("sdo", "read", "9", "0x1018", "1", "--timeout", "0.3"), "rejected the request: see its "
+                                                              "console `pl host`"),
+    (("sdo", "write", "1", "0x6000", "1", "5"), "index 0x6000: a motor object"),
+    (("sdo", "write", "1", "0x1006", "0", "300", "--width", "1"), "value (width 1) 300"),
+    (("sdo", "write", "1", "0x1006", "0", "5", "--width", "3"), "invalid choice: 3"),
+    (("sdo", "read", "0", "0x1018", "1"), "node 0"),
+    (("sdo", "read", "1", "0x1g18", "1"), "INDEX '0x1g18'"),
+    (("sdo", "read", "1", "0x1018", "256"), "sub 256"),
+    (("sdo", "write", "1", "0x1006", "0", "five"), "VALUE 'five'"),
+    (("sdo", "read", "1", "0x1018"), "required: sub"),
+    (("sdo", "read", "1", "0x1018", "1", "--timeout", "0"), "--timeout 0"),
+    (("sdo", "erase", "1"), "invalid choice"),
+    (("sdo", "--port", "5005"), "invalid choice: '5005'"),
+])
+def test_sdo_errors_are_one_line(mn, args, says):
+    assert says in one_error(run(*args, "--port", mn.address[1]))
+
+
+def test_sdo_unreachable_mn():
+    msg = one_error(run("sdo", "read", "1", "0x1018", "1", "--port", free_port(), "--timeout",
+                        "0.3"))
+    assert "no result within 0.3 s" in msg
+    assert "required: read|write" in one_error(run("sdo"))
