@@ -316,17 +316,35 @@ class Client:
             return None
         return data, t_rx
 
-    def _reader(self, timeout, ready):
-        """Read one datagram if no other thread reads the socket: (data, t_rx) or None. While
-        another thread reads, wait up to ``timeout`` for ``ready()`` (called with _cv held:
-        what that reader hands over) or for the reading to be free, and return None."""
+    def _reader(self, timeout, ready, keep):
+        """Read one datagram if no other thread reads the socket, routing an SDO result to
+        its call; feedback is returned as (data, t_rx), or with ``keep`` appended to the
+        backlog for recv() (None). While another thread reads, wait up to ``timeout`` for
+        ``ready()`` (called with _cv held: what that reader hands over) or for the reading
+        to be free, and return None. Everything happens while holding _rx, so feedback
+        reaches recv() in the order it arrived."""
         if not self._rx.acquire(blocking=False):
             with self._cv:
                 if not ready():
                     self._cv.wait(timeout)
             return None
         try:
-            return self._read(timeout)
+            if not keep and self._backlog:
+                return None                 # recv(): older feedback first
+            got = self._read(timeout)
+            if got is None:
+                return None
+            if got[0][:4] == P.SDR_MAGIC:
+                self._route(got[0])
+                return None
+            if not keep:
+                return got
+            with self._cv:
+                self._backlog.append(got)
+                if len(self._backlog) > BACKLOG:
+                    self._backlog.popleft()
+                    self.dropped["backlog"] += 1
+            return None
         finally:
             self._rx.release()
             with self._cv:
@@ -345,7 +363,7 @@ class Client:
             if left <= 0:
                 return None
             try:
-                got = self._reader(left, lambda: bool(self._backlog))
+                got = self._reader(left, lambda: bool(self._backlog), keep=False)
             except _Closed:
                 return None
             if got is not None:
@@ -404,20 +422,9 @@ class Client:
                                     f"running? it may have rejected the request: see its "
                                     f"console `pl host`)")
                 try:
-                    got = self._reader(min(left, _SLICE), lambda: tag in self._results)
+                    self._reader(min(left, _SLICE), lambda: tag in self._results, keep=True)
                 except _Closed:
                     raise HostError(f"{what}: the client was closed") from None
-                if got is None:
-                    continue
-                if got[0][:4] == P.SDR_MAGIC:
-                    self._route(got[0])
-                    continue
-                with self._cv:                  # feedback: recv() takes it later
-                    self._backlog.append(got)
-                    if len(self._backlog) > BACKLOG:
-                        self._backlog.popleft()
-                        self.dropped["backlog"] += 1
-                    self._cv.notify_all()
         finally:
             with self._cv:
                 self._pending.pop(tag, None)
