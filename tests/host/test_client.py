@@ -408,7 +408,8 @@ def test_feedback_keeps_flowing_during_sdo_calls(mn, client):
         stop.set()
         t.join()
     cycles = [s.feedback.cycle for s in got]
-    assert len(got) > 0.2 * took * 1000 and cycles == sorted(cycles)   # a loaded machine drops cycles
+    # a loaded machine drops model cycles: not every ms has its feedback
+    assert len(got) > 0.2 * took * 1000 and cycles == sorted(cycles)
     assert not client.dropped, client.dropped
     # single thread: feedback that arrived during an SDO call is kept for recv()
     n = client.received
