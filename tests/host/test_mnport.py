@@ -310,12 +310,15 @@ def test_sdo_reads_and_writes_a_cn_object(mn):
         r = _sdo(sock, P.SdoRequest(0, 1, 0x1018, sub, tag))
         assert (r.status, r.op, r.node, r.index, r.sub) == (0, 0, 1, 0x1018, sub), r
         assert (r.value, r.width) == (_od_default(0x1018, sub, 1), 4), r
-    # a writable object: DLL_CNLossOfSocTolerance (ns), changed and put back
-    old = _sdo(sock, P.SdoRequest(0, 2, 0x1C14, 0, 103)).value
-    w = _sdo(sock, P.SdoRequest(1, 2, 0x1C14, 0, 104, old + 1000, 4))
+    # a writable object the running CN does not act on: CFM_VerifyConfiguration's ConfDate
+    # (the .cdc's date, checked at boot), changed and put back. (Not 0x1C14, the loss-of-SoC
+    # tolerance: 1000 ns written there took CN 2 out of the cycle - the write works, and a
+    # PC can break a CN with it, like any configuration tool.)
+    old = _sdo(sock, P.SdoRequest(0, 2, 0x1020, 1, 103)).value
+    w = _sdo(sock, P.SdoRequest(1, 2, 0x1020, 1, 104, old + 1000, 4))
     assert (w.status, w.abort) == (0, 0), w
-    assert _sdo(sock, P.SdoRequest(0, 2, 0x1C14, 0, 105)).value == old + 1000
-    assert _sdo(sock, P.SdoRequest(1, 2, 0x1C14, 0, 106, old, 4)).status == 0
+    assert _sdo(sock, P.SdoRequest(0, 2, 0x1020, 1, 105)).value == old + 1000
+    assert _sdo(sock, P.SdoRequest(1, 2, 0x1020, 1, 106, old, 4)).status == 0
     # a missing object: the CN's abort code (DS 301: object does not exist)
     r = _sdo(sock, P.SdoRequest(0, 1, 0x2345, 0, 107))
     assert (r.status, r.abort) == (P.SDO_STATUS.index("abort"), 0x06020000), r
