@@ -7,13 +7,16 @@ naming the signals.  The same plan produces the platform resources, the README t
 
 Allocation (why this order): the RMII PHY needs its 50 MHz reference clock on a pin next to
 its data pins, so it takes GPIO_1[0..9] first (a DP83848 breakout plugs there, as in the
-thesis); MyoControl SPI buses follow on GPIO_0 (one SCK/MOSI/MISO triple plus one slave select
-per board, bus after bus); lighthouse sensors fill the remaining pins; the ESP8266 bridge
-takes three pins (SCK, MOSI, CS; the ESP never answers) after them.
+thesis); the MN's host port (``host_ethernet``, issue 15: a second RMII PHY for the PC,
+apart from the POWERLINK segment) takes the next ten, GPIO_1[10..19] (JP7 pins 13..22, its
+breakout powered from JP7 pins 29/30); MyoControl SPI buses follow on GPIO_0 (one
+SCK/MOSI/MISO triple plus one slave select per board, bus after bus); lighthouse sensors fill
+the remaining pins; the ESP8266 bridge takes three pins (SCK, MOSI, CS; the ESP never
+answers) after them.  What does not fit on GPIO_0 continues on GPIO_1 after the PHYs.
 
 ``--pin SIGNAL=HEADER:INDEX`` moves that signal only: the others keep their default pins.  A
 signal whose pin an override takes moves to the pin the overridden signal left (or, if that
-is taken too, the first unused pin), and :meth:`PinPlan.move_report` names it; a pin of the
+is taken too, the first unused pin), and :meth:`PinPlan.move_report` names it; a pin of an
 RMII PHY breakout is never taken silently (refused: the breakout's wiring is fixed).
 
 Header pin numbers (``connector_pin``): each 2x20 header (GPIO_0 = JP1, GPIO_1 = JP7) has
@@ -35,6 +38,13 @@ PULL_UP_SUBSIGNALS = ("miso",)
 
 RMII_SIGNALS = ["ref_clk", "crs_dv", "rx_data0", "rx_data1", "tx_en", "tx_data0", "tx_data1",
                 "mdc", "mdio", "rst_n"]
+# The two RMII PHYs: signal prefix -> (platform resource, default header, first index, what).
+# The POWERLINK PHY's resource name is the one LiteX's RMII examples use; the host port's
+# prefix is its clock domains' (soc/hostport.py renames eth_rx/eth_tx to hosteth_rx/_tx).
+RMII_PHYS = {
+    "eth": ("rmii_eth", "gpio1", 0, "RMII PHY breakout"),
+    "hosteth": ("rmii_hosteth", "gpio1", len(RMII_SIGNALS), "host port's RMII PHY breakout"),
+}
 
 
 class PinError(ValueError):
@@ -87,6 +97,11 @@ class PinPlan:
     def has_ethernet(self):
         return "eth_ref_clk" in self.assign
 
+    @property
+    def has_host_ethernet(self):
+        """The MN's host port PHY (second RMII PHY) is in the plan."""
+        return "hosteth_ref_clk" in self.assign
+
     def fpga_pin(self, signal):
         h, i = self.assign[signal]
         return HEADERS[h][i]
@@ -118,20 +133,32 @@ class PinPlan:
         return "\n".join(rows) + "\n"
 
 
+def _rmii_group(prefix):
+    """The platform resource of one RMII PHY; LiteEth's RMII pads carry rx_data/tx_data as
+    2-bit subsignals."""
+    subs = []
+    for s in RMII_SIGNALS:
+        base = s.rstrip("01")
+        if subs and subs[-1][0] == base:
+            subs[-1][1].append(f"{prefix}_{s}")
+        else:
+            subs.append((base, [f"{prefix}_{s}"]))
+    return (RMII_PHYS[prefix][0], 0, subs)
+
+
 def plan_pins(spi_buses=0, boards_per_bus=0, sensors=0, ethernet=False, esp_bridge=False,
-              overrides=()):
-    """Allocate header pins; raises :class:`PinError` naming what does not fit or clashes."""
+              overrides=(), host_ethernet=False):
+    """Allocate header pins; raises :class:`PinError` naming what does not fit or clashes.
+
+    ``host_ethernet``: the MN's host port, a second RMII PHY (signals ``hosteth_*``,
+    resource ``rmii_hosteth``); only beside the first one (``ethernet``)."""
+    if host_ethernet and not ethernet:
+        raise PinError("the host port's RMII PHY (host_ethernet) is the MN's second Ethernet "
+                       "port: it needs the first one (ethernet=True, the POWERLINK PHY)")
     wanted = []  # (group name, number, [(subsignal, [signal names])])
-    if ethernet:
-        # LiteEth's RMII pads carry rx_data/tx_data as 2-bit subsignals.
-        subs = []
-        for s in RMII_SIGNALS:
-            base = s.rstrip("01")
-            if subs and subs[-1][0] == base:
-                subs[-1][1].append(f"eth_{s}")
-            else:
-                subs.append((base, [f"eth_{s}"]))
-        wanted.append(("rmii_eth", 0, subs))
+    phys = [p for p, on in (("eth", ethernet), ("hosteth", host_ethernet)) if on]
+    for prefix in phys:
+        wanted.append(_rmii_group(prefix))
     for b in range(spi_buses):
         wanted.append(("myo_spi", b, [("sck", [f"myo{b}_sck"]), ("mosi", [f"myo{b}_mosi"]),
                                       ("miso", [f"myo{b}_miso"]),
@@ -149,7 +176,7 @@ def plan_pins(spi_buses=0, boards_per_bus=0, sensors=0, ethernet=False, esp_brid
     signals = [sig for _, _, subs in wanted for _, sigs in subs for sig in sigs]
     total = len(_all_pins())
     if len(signals) > total:
-        counts = (f"{len(RMII_SIGNALS) * ethernet} RMII, {spi_buses} SPI bus(es) x (3 + "
+        counts = (f"{len(RMII_SIGNALS) * len(phys)} RMII, {spi_buses} SPI bus(es) x (3 + "
                   f"{boards_per_bus} slave selects) = {spi_buses * (3 + boards_per_bus)}, "
                   f"{sensors} lighthouse sensors + {int(bool(sensors))} OOTX UART, {3 * esp_bridge} ESP8266")
         raise PinError(f"the options need {len(signals)} header pins but the DE10-Nano's GPIO "
@@ -157,25 +184,36 @@ def plan_pins(spi_buses=0, boards_per_bus=0, sensors=0, ethernet=False, esp_brid
 
     plan = PinPlan(groups=wanted, spi_buses=spi_buses, boards_per_bus=boards_per_bus,
                    sensors=sensors)
-    plan.default = _default_allocation(signals, ethernet)
+    plan.default = _default_allocation(signals, phys)
     plan.assign = _apply_overrides(plan, signals, overrides)
     return plan
 
 
-def _default_allocation(signals, ethernet):
-    """Signal -> pin without overrides: the RMII PHY on GPIO_1[0..9], the rest packed in order."""
-    free = _all_pins()
-    if ethernet:
-        rmii = [("gpio1", i) for i in range(len(RMII_SIGNALS))]
-        free = rmii + [p for p in free if p not in rmii]
+def _default_allocation(signals, phys):
+    """Signal -> pin without overrides: the RMII PHYs (``phys``: their prefixes, in signal
+    order) on their breakout pins (:data:`RMII_PHYS`), the rest packed in order."""
+    rmii = []
+    for prefix in phys:
+        _, header, first, _ = RMII_PHYS[prefix]
+        rmii += [(header, first + i) for i in range(len(RMII_SIGNALS))]
+    free = rmii + [p for p in _all_pins() if p not in rmii]
     return dict(zip(signals, free))
+
+
+def _breakout(signal):
+    """The RMII breakout a signal belongs to: ``(description, "GPIO1[a..b]")`` or None."""
+    prefix = signal.split("_", 1)[0]
+    if prefix not in RMII_PHYS:
+        return None
+    _, header, first, what = RMII_PHYS[prefix]
+    return what, f"{header.upper()}[{first}..{first + len(RMII_SIGNALS) - 1}]"
 
 
 def _apply_overrides(plan, signals, overrides):
     """Move each overridden signal to its pin and nothing else; a signal displaced from that
     pin goes to the pin its displacer left (or the first unused pin) and is recorded in
     ``plan.moves``.  The RMII breakout's pins are wired to the PHY: displacing one of them
-    is refused rather than silently rewiring the PHY."""
+    is refused rather than silently rewiring the PHY (either PHY)."""
     wanted = {}
     for text in overrides:
         sig, loc = parse_pin_override(text) if isinstance(text, str) else text
@@ -194,9 +232,10 @@ def _apply_overrides(plan, signals, overrides):
     displaced = [(s, by_pin[loc]) for s, loc in plan.default.items()
                  if s not in wanted and loc in by_pin]
     for sig, by in displaced:
-        if sig.startswith("eth_"):
+        breakout = _breakout(sig)
+        if breakout:
             raise PinError(f"--pin {by}={_arg(wanted[by])}: {_name(wanted[by])} carries {sig} "
-                           f"of the RMII PHY breakout (GPIO1[0..9]); choose a free pin, or move "
+                           f"of the {breakout[0]} ({breakout[1]}); choose a free pin, or move "
                            f"{sig} too with its own --pin")
     used = {loc for s, loc in assign.items() if s not in dict(displaced)}
     unused = [p for p in _all_pins() if p not in used]

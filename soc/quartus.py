@@ -16,7 +16,9 @@ Clock structure of the SoC (targets/de10nano.py): clk50 (board oscillator) -> PL
 (``assign eth_clk = sys_clk``), so MAC <-> SoC paths are synchronous and stay timed; LiteX's
 own constraints declared them as separate clocks with a false path in one direction only,
 which timed eth -> sys against a clock that does not exist.  Those are removed
-(:func:`drop_litex_eth_clocks`).  The only crossing designed as asynchronous is the PLL's
+(:func:`drop_litex_eth_clocks`).  The MN's host port (second RMII PHY, soc/hostport.py) is
+the same: its ``hosteth_rx``/``hosteth_tx`` domains are sys, its LiteX constraints are
+removed the same way, and its PHY gets its own forwarded-clock constraints.  The only crossing designed as asynchronous is the PLL's
 reset retiming chain (sys -> clk50 registers -> PLL areset): clk50 and sys are in separate
 asynchronous clock groups.
 """
@@ -24,7 +26,7 @@ import math
 import re
 from dataclasses import dataclass
 
-__all__ = ["RmiiTiming", "DP83848", "qsf_commands", "sdc_commands", "rmii_budget",
+__all__ = ["RmiiTiming", "DP83848", "RMII_CLOCKS", "qsf_commands", "sdc_commands", "rmii_budget",
            "drop_litex_eth_clocks", "top_ports", "FAMILY", "PULL_UP"]
 
 FAMILY = "Cyclone V"
@@ -85,8 +87,21 @@ class RmiiTiming:
 DP83848 = RmiiTiming(phy_tco_min=2.0, phy_tco_max=14.0, phy_tsu=4.0, phy_th=2.0,
                      trace_min=0.1, trace_max=1.0, clk_fwd_min=2.0, clk_fwd_max=5.0)
 
-RMII_IN = ("rmii_eth_crs_dv", "rmii_eth_rx_data[*]")
-RMII_OUT = ("rmii_eth_tx_en", "rmii_eth_tx_data[*]")
+# Each RMII PHY of the pin plan (soc/pins.py RMII_PHYS): top-level port prefix -> the virtual
+# clock at its PHY's X1 pin.  Two PHYs, two forwarded clocks: each breakout has its own
+# DDIO output and trace, so each PHY's data is timed against its own clock.
+RMII_CLOCKS = {"rmii_eth": "rmii_ref_clk", "rmii_hosteth": "rmii_host_ref_clk"}
+
+
+def rmii_in(prefix="rmii_eth"):
+    return (f"{prefix}_crs_dv", f"{prefix}_rx_data[*]")
+
+
+def rmii_out(prefix="rmii_eth"):
+    return (f"{prefix}_tx_en", f"{prefix}_tx_data[*]")
+
+
+RMII_IN, RMII_OUT = rmii_in(), rmii_out()
 
 
 def rmii_budget(t=DP83848, period=SYS_PERIOD_NS):
@@ -129,54 +144,66 @@ def _ports(names):
     return "[get_ports {" + " ".join(names) + "}]"
 
 
-def sdc_commands(ethernet, inputs, outputs, timing=DP83848):
+def sdc_commands(rmii, inputs, outputs, timing=DP83848):
     """Extra .sdc lines after LiteX's ``create_clock clk50`` and ``derive_pll_clocks``.
 
-    ``inputs`` / ``outputs``: the top-level port names (:func:`top_ports`); every one
-    that is not an RMII data pin or the board clock is false-pathed, because the fabric
-    treats it as asynchronous: switches, UART RX, MISO and lighthouse sensors go through
-    2-flop synchronisers; the SPI, UART and LED outputs change at most once per several
-    sys cycles and their timing is defined in clock cycles by the cores (MyoControl's SCK
-    divider and select hold), not by a path delay.  MDC/MDIO are a 2.5 MHz software-timed
-    bus and rst_n is static."""
+    ``rmii``: the top-level port prefixes of the build's RMII PHYs (keys of
+    :data:`RMII_CLOCKS`, e.g. ``["rmii_eth", "rmii_hosteth"]``; ``True`` / ``False`` are the
+    one POWERLINK PHY / none).  ``inputs`` / ``outputs``: the top-level port names
+    (:func:`top_ports`); every one that is not an RMII data pin or the board clock is
+    false-pathed, because the fabric treats it as asynchronous: switches, UART RX, MISO and
+    lighthouse sensors go through 2-flop synchronisers; the SPI, UART and LED outputs change
+    at most once per several sys cycles and their timing is defined in clock cycles by the
+    cores (MyoControl's SCK divider and select hold), not by a path delay.  MDC/MDIO are a
+    2.5 MHz software-timed bus and rst_n is static."""
     t = timing
+    if isinstance(rmii, bool):
+        rmii = ["rmii_eth"] if rmii else []
+    for prefix in rmii:
+        if prefix not in RMII_CLOCKS:
+            raise ValueError(f"sdc_commands: unknown RMII PHY {prefix!r} "
+                             f"(have {', '.join(RMII_CLOCKS)})")
     sdc = ["", "# --- soc/quartus.py ---"]
-    rmii = set()
-    if ethernet:
-        half = SYS_PERIOD_NS / 2
+    timed = set()
+    half = SYS_PERIOD_NS / 2
+    for prefix in rmii:
+        clk = RMII_CLOCKS[prefix]
         sdc += [
-            "# RMII: the PHY's X1 is sys inverted, forwarded by a DDIO output (virtual clock "
-            "at the PHY's pin, forwarding delay as source latency).",
-            f"create_clock -name rmii_ref_clk -period {SYS_PERIOD_NS:.3f} "
+            f"# RMII {prefix}: the PHY's X1 is sys inverted, forwarded by a DDIO output (virtual "
+            f"clock at the PHY's pin, forwarding delay as source latency).",
+            f"create_clock -name {clk} -period {SYS_PERIOD_NS:.3f} "
             f"-waveform {{{half:.3f} {SYS_PERIOD_NS:.3f}}}",
-            f"set_clock_latency -source -early {t.clk_fwd_min:.3f} [get_clocks {{rmii_ref_clk}}]",
-            f"set_clock_latency -source -late {t.clk_fwd_max:.3f} [get_clocks {{rmii_ref_clk}}]",
+            f"set_clock_latency -source -early {t.clk_fwd_min:.3f} [get_clocks {{{clk}}}]",
+            f"set_clock_latency -source -late {t.clk_fwd_max:.3f} [get_clocks {{{clk}}}]",
         ]
-        rmii = set(RMII_IN + RMII_OUT + ("rmii_eth_ref_clk",))
+        timed |= set(rmii_in(prefix) + rmii_out(prefix) + (f"{prefix}_ref_clk",))
     # sys_clk: the PLL output as derive_pll_clocks -use_net_name names it (LiteX's convention,
-    # its own false paths use the name; not checked against Quartus here).
+    # its own false paths use the name; not checked against Quartus here).  The forwarded
+    # clocks are sys (inverted, delayed): one group with it.
+    sync = " ".join(["sys_clk"] + [RMII_CLOCKS[p] for p in rmii])
     sdc += ["derive_clock_uncertainty",
             "# The PLL's reset retiming chain (sys -> clk50 registers -> PLL areset) is the only "
             "crossing, designed as asynchronous.",
             "set_clock_groups -asynchronous -group [get_clocks {clk50}] "
-            "-group [get_clocks {sys_clk" + (" rmii_ref_clk" if ethernet else "") + "}]"]
-    if ethernet:
+            "-group [get_clocks {" + sync + "}]"]
+    for prefix in rmii:
+        clk, din, dout = RMII_CLOCKS[prefix], _ports(rmii_in(prefix)), _ports(rmii_out(prefix))
         sdc += [
-            f"set_input_delay -clock rmii_ref_clk -max {t.input_delay_max:.3f} {_ports(RMII_IN)}",
-            f"set_input_delay -clock rmii_ref_clk -min {t.input_delay_min:.3f} {_ports(RMII_IN)}",
-            f"set_output_delay -clock rmii_ref_clk -max {t.output_delay_max:.3f} {_ports(RMII_OUT)}",
-            f"set_output_delay -clock rmii_ref_clk -min {t.output_delay_min:.3f} {_ports(RMII_OUT)}",
+            f"set_input_delay -clock {clk} -max {t.input_delay_max:.3f} {din}",
+            f"set_input_delay -clock {clk} -min {t.input_delay_min:.3f} {din}",
+            f"set_output_delay -clock {clk} -max {t.output_delay_max:.3f} {dout}",
+            f"set_output_delay -clock {clk} -min {t.output_delay_min:.3f} {dout}",
         ]
-    async_in = [p for p in inputs if p not in rmii and p != "clk50"]
-    async_out = [p for p in outputs if p not in rmii]
+    async_in = [p for p in inputs if p not in timed and p != "clk50"]
+    async_out = [p for p in outputs if p not in timed]
     sdc.append("# Pins the fabric resynchronises or times in clock cycles (see soc/quartus.py).")
     if async_in:
         sdc.append(f"set_false_path -from {_ports(async_in)}")
     if async_out:
         sdc.append(f"set_false_path -to {_ports(async_out)}")
     # The forwarded clock pin itself carries the clock, not data timed against it.
-    if ethernet:
-        sdc.append("set_false_path -to [get_ports {rmii_eth_ref_clk}]")
+    for prefix in rmii:
+        sdc.append(f"set_false_path -to [get_ports {{{prefix}_ref_clk}}]")
     return sdc
 
 

@@ -19,9 +19,11 @@ from litex.soc.cores.clock import CycloneVPLL
 from litex.soc.cores.led import LedChaser
 from litex.build.generic_platform import Pins, Subsignal
 from litex.soc.integration.builder import Builder
+from liteeth.phy.rmii import LiteEthPHYRMII
 
 import soc  # noqa: F401  (PATH setup)
 from cores.myocontrol import regmap as myo_regmap
+from soc.hostport import add_host_port
 from soc.powerlink import add_cn, add_mn, add_node_strap
 from soc.quiet import build_log
 from soc.quartus import drop_litex_eth_clocks, qsf_commands, sdc_commands, top_ports
@@ -52,7 +54,11 @@ POWERLINK_ROLES = ("cn", "mn")
 class DE10NanoRoboySoC(RoboySoC):
     """``powerlink``: None (LiteEth only, firmware POWERLINK), "cn" (PRes auto-response +
     PDO mapping to MyoControl in gateware, node id from switches SW3..SW0) or "mn" (the
-    isochronous engine); both need the RMII PHY of the pin plan."""
+    isochronous engine); both need the RMII PHY of the pin plan.
+
+    A plan with the host port's PHY (``plan_pins(host_ethernet=True)``) adds the MN's host
+    port (soc/hostport.py: LiteEth UDP/IP, Etherbone, the motor service's mailbox) on it;
+    only with ``powerlink="mn"``."""
 
     def __init__(self, out_dir, plan, uart_baudrate=115200, powerlink=None):
         if powerlink not in (None,) + POWERLINK_ROLES:
@@ -61,6 +67,9 @@ class DE10NanoRoboySoC(RoboySoC):
         if powerlink and "eth_ref_clk" not in plan.assign:
             raise ValueError(f"powerlink role {powerlink!r} needs the RMII PHY pins "
                              f"(a pin plan with ethernet=True)")
+        if plan.has_host_ethernet and powerlink != "mn":
+            raise ValueError(f"the host port (a pin plan with host_ethernet=True) is the MN's: "
+                             f"it needs powerlink='mn', not {powerlink!r}")
         platform = Platform()
         platform.add_pin_plan(plan)
         self.pin_plan = plan
@@ -97,6 +106,14 @@ class DE10NanoRoboySoC(RoboySoC):
             else:
                 self.add_rmii_ethernet(pads, clock_pads=pads)
             drop_litex_eth_clocks(platform, self.ethphy)
+        if plan.has_host_ethernet:
+            # The second PHY on GPIO_1[10..19]: its reference clock is sys as well (the "eth"
+            # domain, forwarded by its own DDIO output), so the host port's MAC and UDP/IP
+            # stack are synchronous to the SoC like the POWERLINK one.
+            pads = platform.request("rmii_hosteth")
+            phy = LiteEthPHYRMII(clock_pads=pads, pads=pads, refclk_cd="eth")
+            add_host_port(self, phy)
+            drop_litex_eth_clocks(platform, phy)
 
 
 def _make_portable(gw):
@@ -127,7 +144,13 @@ def _add_constraints(gw, plan):
     with open(os.path.join(gw, f"{BUILD_NAME}.qsf"), "a") as f:
         f.write("\n" + "\n".join(qsf_commands()) + "\n")
     with open(os.path.join(gw, f"{BUILD_NAME}.sdc"), "a") as f:
-        f.write("\n" + "\n".join(sdc_commands(plan.has_ethernet, ports["in"], ports["out"])) + "\n")
+        f.write("\n" + "\n".join(sdc_commands(_rmii_ports(plan), ports["in"], ports["out"]))
+                + "\n")
+
+
+def _rmii_ports(plan):
+    """The top-level port prefixes of the plan's RMII PHYs (soc/quartus.py's ``rmii``)."""
+    return [name for name, _, _ in plan.groups if name.startswith("rmii_")]
 
 
 # Where the board's own I/O the SoC uses sits (Terasic DE10-Nano user manual; the console
