@@ -1,6 +1,6 @@
 """``python -m soc``: build the Roboy SoC for the DE10-Nano or run it in Verilator.
 
-  python -m soc build --target de10nano [--estimate] [--powerlink cn|mn]
+  python -m soc build --target de10nano [--estimate] [--powerlink cn|mn [--host-port]]
                                                        Quartus project + firmware
   python -m soc build --target sim                     Verilator model + firmware
   python -m soc sim [--prebuilt] [--port 2345]         run the simulation, console on TCP
@@ -90,6 +90,9 @@ def cmd_build(args):
     args.spi_buses, args.boards_per_bus = _buses(args, args.target)
     args.sensors = _sensors(args, args.target)
     if args.target == "de10nano":
+        if args.host_port and args.powerlink != "mn":
+            sys.exit("error: --host-port is the POWERLINK MN's second Ethernet port (to the PC): "
+                     "it needs --powerlink mn" + (f", not {args.powerlink}" if args.powerlink else ""))
         if args.powerlink:
             args.ethernet = True        # the assists sit between the RMII PHY and LiteEth
         # Checked first: synthesis is the last step, after minutes of generation.
@@ -99,7 +102,8 @@ def cmd_build(args):
         try:
             plan = plan_pins(spi_buses=args.spi_buses, boards_per_bus=args.boards_per_bus,
                              sensors=args.sensors, ethernet=args.ethernet,
-                             esp_bridge=args.esp_bridge, overrides=args.pin)
+                             esp_bridge=args.esp_bridge, overrides=args.pin,
+                             host_ethernet=args.host_port)
         except PinError as e:
             sys.exit(f"error: {e}")
         for line in plan.move_report():
@@ -121,9 +125,10 @@ def cmd_build(args):
         if args.pin or args.esp_bridge:
             sys.exit("error: --pin/--esp-bridge place DE10-Nano header pins; the sim target "
                      "has no board I/O")
-        if args.powerlink:
-            sys.exit("error: --powerlink is for --target de10nano; the cycle-accurate "
-                     "POWERLINK simulation (MN + CNs with their assists) is `python -m soc plnet`")
+        if args.powerlink or args.host_port:
+            sys.exit(f"error: {'--powerlink' if args.powerlink else '--host-port'} is for "
+                     "--target de10nano; the cycle-accurate POWERLINK simulation (MN + CNs with "
+                     "their assists, the MN's host port on a TAP) is `python -m soc plnet`")
         if args.estimate:
             sys.exit("error: --estimate needs --target de10nano")
         if args.quartus is not None:
@@ -251,7 +256,12 @@ def main(argv=None):
     b.add_argument("--powerlink", choices=("cn", "mn"), default=None,
                    help="de10nano: POWERLINK real time in gateware (implies --ethernet): cn = "
                         "PRes auto-response + PDO mapping to MyoControl, node id from switches "
-                        "SW3..SW0; mn = the isochronous engine (SoC/PReq/PRes/SoA)")
+                        "SW3..SW0; mn = the isochronous engine (SoC/PReq/PRes/SoA); "
+                        "default: none (firmware POWERLINK on LiteEth)")
+    b.add_argument("--host-port", action="store_true",
+                   help="de10nano with --powerlink mn: the MN's host port to the PC (docs/host.md: "
+                        "UDP/IP, Etherbone, motor service) on a second RMII PHY on "
+                        "GPIO_1[10..19] (default: off)")
     b.add_argument("--esp-bridge", action="store_true", help="ESP8266 SPI bridge pins")
     b.add_argument("--pin", action="append", default=[], metavar="SIGNAL=HEADER:INDEX",
                    help="place a signal on a header pin, e.g. myo0_sck=gpio0:5 (repeatable)")

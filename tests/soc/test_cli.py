@@ -102,6 +102,15 @@ BAD_INPUTS = [
     (["sim", "--max-cycles", "-1"], "--max-cycles must be in 0..9223372036854775808, not -1"),
     (["plnet", "--cns", "0"], "--cns must be in 1..8, not 0"),
     (["build", "--target", "de10nano", "--powerlink", "io"], "invalid choice: 'io'"),
+    (["build", "--target", "de10nano", "--host-port"],
+     "--host-port is the POWERLINK MN's second Ethernet port (to the PC): it needs --powerlink mn"),
+    (["build", "--target", "de10nano", "--host-port", "--powerlink", "cn"],
+     "it needs --powerlink mn, not cn"),
+    (["build", "--target", "de10nano", "--host-port", "--powerlink", "mn", "--pin",
+      "myo0_sck=gpio1:10"], "GPIO1[10] carries hosteth_ref_clk of the host port's RMII PHY"),
+    (["build", "--target", "de10nano", "--host-port", "--powerlink", "mn", "--spi-buses", "4",
+      "--boards-per-bus", "6", "--sensors", "16"], "need 73 header pins"),
+    (["build", "--target", "sim", "--host-port"], "--host-port is for --target de10nano"),
     (["flash"], "invalid choice: 'flash'"),
 ]
 

@@ -96,3 +96,33 @@ def test_connector_pins_skip_power():
     assert "| myo0_miso | GPIO0[2] | JP1 pin 3 | W12 | weak pull-up |" in md
     assert "| eth_rst_n | GPIO1[9] | JP7 pin 10 | AH27 |  |" in md
     assert "| 5 V | - | JP7 pin 11 | - | power |" in md and "| serial_tx | - | Arduino | AH9 | UART |" in md
+
+
+def test_host_port_phy_after_the_first_one():
+    """The MN's host port (issue 15): a second RMII PHY on GPIO_1[10..19], the other signals
+    where they were without it; what overflows GPIO_0 continues after both PHYs."""
+    kw = dict(spi_buses=2, boards_per_bus=3, sensors=8, ethernet=True, esp_bridge=True)
+    without, p = plan_pins(**kw), plan_pins(**kw, host_ethernet=True)
+    assert p.has_host_ethernet and not without.has_host_ethernet
+    assert p.assign["hosteth_ref_clk"] == ("gpio1", 10) and p.assign["hosteth_rst_n"] == ("gpio1", 19)
+    assert {s: l for s, l in p.assign.items() if not s.startswith("hosteth_")} == without.assign
+    res = dict((name, subs) for name, _, subs in p.resources())
+    assert dict(res["rmii_hosteth"])["tx_data"] == [HEADERS["gpio1"][15], HEADERS["gpio1"][16]]
+    full = plan_pins(4, 6, sensors=15, ethernet=True, host_ethernet=True)
+    assert len(set(full.assign.values())) == 72 and full.assign["lh_uart_tx"] == ("gpio1", 35)
+    assert full.assign["lh_sensor0"] == ("gpio1", 20)      # the first pin after the host PHY
+    with pytest.raises(PinError, match=r"need 73 header pins .* \(20 RMII, "):
+        plan_pins(4, 6, sensors=16, ethernet=True, host_ethernet=True)
+    md = p.markdown()
+    assert "| hosteth_ref_clk | GPIO1[10] | JP7 pin 13 | AG25 |  |" in md
+
+
+def test_host_port_phy_needs_the_first_and_keeps_its_pins():
+    with pytest.raises(PinError, match=r"host port's RMII PHY \(host_ethernet\) .* needs the "
+                                       r"first one"):
+        plan_pins(1, 1, host_ethernet=True)
+    with pytest.raises(PinError, match=r"--pin myo0_sck=gpio1:19: GPIO1\[19\] carries "
+                                       r"hosteth_rst_n of the host port's RMII PHY breakout"):
+        plan_pins(1, 1, ethernet=True, host_ethernet=True, overrides=["myo0_sck=gpio1:19"])
+    p = plan_pins(1, 1, ethernet=True, host_ethernet=True, overrides=["hosteth_rst_n=gpio1:30"])
+    assert p.assign["hosteth_rst_n"] == ("gpio1", 30) and p.moves == []

@@ -38,3 +38,8 @@ def test_sdc_without_ethernet():
     assert "set_clock_groups -asynchronous -group [get_clocks {clk50}] -group [get_clocks {sys_clk}]" in sdc
     assert "set_false_path -from [get_ports {lighthouse_sensors[*] x_mdio}]" in sdc
     assert "set_false_path -to [get_ports {serial_tx x_mdio}]" in sdc
+
+
+def test_sdc_refuses_an_unknown_rmii_phy():
+    with pytest.raises(ValueError, match="unknown RMII PHY 'rmii_x' \\(have rmii_eth, rmii_hosteth\\)"):
+        sdc_commands(["rmii_x"], [], [])

@@ -132,20 +132,122 @@ def test_sim_elaborates_with_the_same_cores(sim_build):
     assert os.path.exists(os.path.join(sim_build, "gateware", "obj_dir", "Vsim"))
 
 
-def test_de10nano_powerlink_mn(tmp_path):
-    """An MN build: the isochronous engine between the pads and LiteEth, no node-id switches."""
+@pytest.fixture(scope="module")
+def de10nano_mn_build(tmp_path_factory):
+    """An MN build with the host port (issue 15): the POWERLINK PHY and the host port's PHY."""
     from soc.pins import plan_pins
     from targets import de10nano
-    out = str(tmp_path / "mn")
-    de10nano.build(out, plan_pins(spi_buses=1, boards_per_bus=1, ethernet=True),
-                   run_quartus=False, powerlink="mn")
-    gw = os.path.join(out, "gateware")
-    top = open(os.path.join(gw, "terasic_de10nano.v")).read()
-    qsf = open(os.path.join(gw, "terasic_de10nano.qsf")).read()
+    out = str(tmp_path_factory.mktemp("de10nano") / "mn")
+    plan = plan_pins(spi_buses=1, boards_per_bus=1, sensors=2, ethernet=True, host_ethernet=True)
+    de10nano.build(out, plan, run_quartus=False, powerlink="mn")
+    return out, plan
+
+
+def _gw(out, ext):
+    return open(os.path.join(out, "gateware", f"terasic_de10nano.{ext}")).read()
+
+
+def test_de10nano_powerlink_mn(de10nano_mn_build):
+    """An MN build: the isochronous engine between the pads and LiteEth, no node-id switches."""
+    out, _ = de10nano_mn_build
+    top, qsf = _gw(out, "v"), _gw(out, "qsf")
     assert "pl_iso pl_iso(" in top and "pl_cn" not in top and "user_sw" not in qsf
     assert re.search(r"^assign eth_tx_clk = eth_clk;", top, re.M)
     csr = json.load(open(os.path.join(out, "csr.json")))
     assert {"pl_iso_ctrl", "pl_iso_soa_count"} <= set(csr["csr_registers"])
+
+
+def test_de10nano_mn_host_port_pins_and_csrs(de10nano_mn_build):
+    """Both RMII PHYs at the plan's FPGA pins (POWERLINK GPIO_1[0..9], host port GPIO_1[10..19]),
+    the host port's PHY clocked from sys like the first, its CSRs and buffers in csr.csv."""
+    from soc.pins import RMII_SIGNALS
+    out, plan = de10nano_mn_build
+    top, qsf = _gw(out, "v"), _gw(out, "qsf")
+    pinout = open(os.path.join(out, "pinout.md")).read()
+    for prefix, first in (("eth", 0), ("hosteth", 10)):
+        for i, s in enumerate(RMII_SIGNALS):
+            sig = f"{prefix}_{s}"
+            assert plan.assign[sig] == ("gpio1", first + i)
+            port = f"rmii_{prefix}_{s[:-1]}[{s[-1]}]" if s[-1] in "01" else f"rmii_{prefix}_{s}"
+            assert re.search(rf"-to {re.escape(port)} Pin_{plan.fpga_pin(sig)}\n", qsf), port
+    assert "| hosteth_ref_clk | GPIO1[10] | JP7 pin 13 | AG25 |" in pinout
+    assert "| hosteth_rst_n | GPIO1[19] | JP7 pin 22 | AG21 |" in pinout
+    # the host port's PHY: its domains are sys through the eth domain, its X1 driven by a DDIO
+    assert re.search(r"^assign hosteth_rx_clk = eth_clk;", top, re.M)
+    assert re.search(r"^assign hosteth_tx_clk = eth_clk;", top, re.M)
+    assert re.search(r"\.dataout\s*\(rmii_hosteth_ref_clk\)", top)
+    assert "ethcore_hostbone (LiteEthUDPIPCore)" in top and "hostbone (LiteEthEtherbone)" in top
+    rows = [ln.split(",") for ln in open(os.path.join(out, "csr.csv")).read().splitlines()]
+    regs = {r[1] for r in rows if r[0] == "csr_register"}
+    assert {f"hostport_{n}" for n in ("rx_status", "rx_ip", "rx_port", "rx_release", "rx_count",
+                                      "rx_dropped_full", "rx_dropped_long", "tx_ip", "tx_port",
+                                      "tx_length", "tx_start", "tx_busy", "tx_count")} <= regs
+    mems = {r[1]: int(r[3]) for r in rows if r[0] == "memory_region"}
+    assert mems["hostrx"] == 1024 and mems["hosttx"] == 2048
+
+
+def test_de10nano_mn_host_port_constraints(de10nano_mn_build):
+    """Each PHY's data timed against its own forwarded clock, both clocks with sys in one
+    group, LiteX's clocks of both PHYs' eth_rx/eth_tx removed, every port constrained once."""
+    from soc.quartus import top_ports
+    out, _ = de10nano_mn_build
+    sdc, qsf = _gw(out, "sdc"), _gw(out, "qsf")
+    ports = top_ports(_gw(out, "v"))
+    assert not re.search(r"create_clock .*eth_(rx|tx)_clk", sdc)
+    assert "-from [get_clocks" not in sdc and "WEAK_PULL_UP_RESISTOR ON -to myo_spi0_miso" in qsf
+    groups = re.findall(r"-group \[get_clocks \{([^}]*)\}\]", sdc)
+    assert [g.split() for g in groups] == [["clk50"], ["sys_clk", "rmii_ref_clk", "rmii_host_ref_clk"]]
+    assert sorted(_sdc_clocks(sdc)) == sorted(c for g in groups for c in g.split())
+    delayed_in, delayed_out = [], []
+    for prefix, clk in (("rmii_eth", "rmii_ref_clk"), ("rmii_hosteth", "rmii_host_ref_clk")):
+        assert f"create_clock -name {clk} -period 20.000 -waveform {{10.000 20.000}}" in sdc
+        assert f"set_clock_latency -source -late 5.000 [get_clocks {{{clk}}}]" in sdc
+        for kind, lim, value in (("input", "max", 15.0), ("input", "min", 2.1),
+                                 ("output", "max", 5.0), ("output", "min", -1.9)):
+            got = re.findall(rf"set_{kind}_delay -clock {clk} -{lim} {value:.3f} "
+                             rf"\[get_ports \{{([^}}]*)\}}\]", sdc)
+            want = [f"{prefix}_crs_dv", f"{prefix}_rx_data[*]"] if kind == "input" else \
+                [f"{prefix}_tx_en", f"{prefix}_tx_data[*]"]
+            assert [p.split() for p in got] == [want], (prefix, kind, lim)
+        delayed_in += [f"{prefix}_crs_dv", f"{prefix}_rx_data[*]"]
+        delayed_out += [f"{prefix}_tx_en", f"{prefix}_tx_data[*]"]
+        assert f"set_false_path -to [get_ports {{{prefix}_ref_clk}}]" in sdc
+    cut_from = " ".join(re.findall(r"set_false_path -from \[get_ports \{([^}]*)\}\]", sdc)).split()
+    cut_to = " ".join(re.findall(r"set_false_path -to \[get_ports \{([^}]*)\}\]", sdc)).split()
+    assert sorted(cut_from + delayed_in + ["clk50"]) == sorted(ports["in"])
+    assert sorted(cut_to + delayed_out) == sorted(ports["out"])
+    assert {"rmii_hosteth_mdio", "rmii_hosteth_rst_n", "rmii_hosteth_mdc"} <= set(cut_to)
+
+
+def test_de10nano_mn_firmware_has_the_motor_service(de10nano_mn_build):
+    """pl_host.c is compiled in when csr.h has the hostport CSRs (CSR_HOSTPORT_BASE)."""
+    out, _ = de10nano_mn_build
+    sw = os.path.join(out, "software")
+    assert "#define CSR_HOSTPORT_BASE" in open(os.path.join(sw, "include", "generated", "csr.h")).read()
+    fw = os.path.join(sw, "firmware")
+    symbols = open(os.path.join(fw, "firmware.elf.map")).read()
+    assert re.search(r"0x[0-9a-f]+\s+host_poll\n", symbols)
+    assert re.search(r"0x[0-9a-f]+\s+host_parse\n", symbols)
+    image = open(os.path.join(fw, "firmware.bin"), "rb").read()
+    assert b"host_watchdog=" in image              # `pl host`'s report
+    assert len(image) <= 0x10000                   # soc/base.py ROM_SIZE
+
+
+def test_de10nano_host_port_bad_combinations(tmp_path):
+    """Without the MN role, without the first PHY, or a pin on a breakout: refused before any
+    generation (plan_pins and the SoC's constructor check, no build)."""
+    from soc.pins import PinError, plan_pins
+    from targets import de10nano
     with pytest.raises(ValueError, match="needs the RMII PHY pins"):
         de10nano.build(str(tmp_path / "x"), plan_pins(spi_buses=1, boards_per_bus=1),
                        run_quartus=False, powerlink="mn")
+    with pytest.raises(PinError, match="host port's RMII PHY .* needs the first one"):
+        plan_pins(1, 1, host_ethernet=True)
+    plan = plan_pins(1, 1, ethernet=True, host_ethernet=True)
+    for role in (None, "cn"):
+        with pytest.raises(ValueError, match=f"host port .* is the MN's: it needs "
+                                             f"powerlink='mn', not {role!r}"):
+            de10nano.DE10NanoRoboySoC(str(tmp_path / "y"), plan, powerlink=role)
+    with pytest.raises(PinError, match=r"GPIO1\[12\] carries hosteth_rx_data0 of the host "
+                                       r"port's RMII PHY breakout \(GPIO1\[10\.\.19\]\)"):
+        plan_pins(1, 1, ethernet=True, host_ethernet=True, overrides=["myo0_sck=gpio1:12"])
