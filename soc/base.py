@@ -19,12 +19,18 @@ from cores.timestamp import Timestamp
 from soc.amaranth_core import AmaranthCore
 from soc.docs import write_c_headers, write_register_docs
 
-__all__ = ["RoboySoC", "REPO", "FIRMWARE_DIR", "SYS_CLK_HZ", "add_firmware", "finish_build"]
+__all__ = ["RoboySoC", "REPO", "FIRMWARE_DIR", "SYS_CLK_HZ", "ROM_SIZE", "BOARD_ROM_SIZE",
+           "add_firmware", "finish_build"]
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FIRMWARE_DIR = os.path.join(REPO, "software", "firmware")
 SYS_CLK_HZ = 50_000_000          # every target: the cores' timing is defined at 50 MHz
 ROM_SIZE = 0x10000               # firmware code; shrunk to the image size when initialised
+# The DE10-Nano's: the board's MN with every core and the host port outgrew 64 KiB (65 536 +
+# 804 bytes with the SDO gateway); its ROM is shrunk to the image anyway, so this is only the
+# linker's limit (a 64 KiB image is 52 of the Cyclone V's 553 M10K blocks). The sims keep the
+# full ROM_SIZE as memory (a firmware change is a new .init file, not a Verilator rebuild).
+BOARD_ROM_SIZE = 0x20000
 SRAM_SIZE = 0x8000               # firmware data, bss and stack
 # CSR space: 32 banks (one per core) of CSR_PAGE_WORDS 32-bit words.  LiteX's default page is
 # 512 words; MyoControl with 6 buses x 9 boards needs 617.
@@ -39,11 +45,11 @@ class RoboySoC(SoCCore):
     ``module_prefix`` goes before the Verilog module names of the Amaranth cores, so SoCs built
     separately can be instantiated side by side in one model (targets/plnet.py)."""
 
-    def __init__(self, platform, out_dir, ident, module_prefix="", **kwargs):
+    def __init__(self, platform, out_dir, ident, module_prefix="", rom_size=ROM_SIZE, **kwargs):
         self.out_dir = out_dir
         self.module_prefix = module_prefix
         SoCCore.__init__(self, platform, SYS_CLK_HZ, ident=ident, cpu_type="vexriscv",
-                         integrated_rom_size=ROM_SIZE, integrated_sram_size=SRAM_SIZE,
+                         integrated_rom_size=rom_size, integrated_sram_size=SRAM_SIZE,
                          csr_paging=4 * CSR_PAGE_WORDS, csr_address_width=15, **kwargs)
         self.amaranth_cores = {}
         self.add_amaranth_core("timestamp", Timestamp(SYS_CLK_HZ))

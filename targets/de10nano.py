@@ -27,7 +27,7 @@ from soc.hostport import add_host_port
 from soc.powerlink import add_cn, add_mn, add_node_strap
 from soc.quiet import build_log
 from soc.quartus import drop_litex_eth_clocks, qsf_commands, sdc_commands, top_ports
-from soc.base import SYS_CLK_HZ, RoboySoC, add_firmware, finish_build
+from soc.base import BOARD_ROM_SIZE, SYS_CLK_HZ, RoboySoC, add_firmware, finish_build
 from targets.de10nano_platform import Platform
 
 __all__ = ["DE10NanoRoboySoC", "build", "POWERLINK_ROLES"]
@@ -75,7 +75,8 @@ class DE10NanoRoboySoC(RoboySoC):
         self.pin_plan = plan
         self.crg = _CRG(platform)
         RoboySoC.__init__(self, platform, out_dir, ident="Roboy SoC on DE10-Nano",
-                          uart_name="serial", uart_baudrate=uart_baudrate)
+                          uart_name="serial", uart_baudrate=uart_baudrate,
+                          rom_size=BOARD_ROM_SIZE)
         self.leds = LedChaser(pads=platform.request_all("user_led"), sys_clk_freq=SYS_CLK_HZ)
         myo = None
         if plan.spi_buses:

@@ -5,7 +5,7 @@ import re
 
 import pytest
 
-from soc.base import REPO
+from soc.base import BOARD_ROM_SIZE, REPO
 
 DE10_OUT = os.path.join(REPO, "build", "test-de10nano")
 
@@ -230,7 +230,7 @@ def test_de10nano_mn_firmware_has_the_motor_service(de10nano_mn_build):
     assert re.search(r"0x[0-9a-f]+\s+host_parse\n", symbols)
     image = open(os.path.join(fw, "firmware.bin"), "rb").read()
     assert b"host_watchdog=" in image              # `pl host`'s report
-    assert len(image) <= 0x10000                   # soc/base.py ROM_SIZE
+    assert len(image) <= BOARD_ROM_SIZE             # soc/base.py: the board's ROM
 
 
 def test_de10nano_host_port_bad_combinations(tmp_path):
