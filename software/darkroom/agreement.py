@@ -37,6 +37,28 @@ class Session:
         return self.recording.pose_array(dev)
 
 
+def static_pose(ref):
+    """World pose (R, t) of a device at rest from its libsurvive POSE records ``ref`` (rows
+    [t, xyz, wxyz]): the mean quaternion (one hemisphere) and the median position."""
+    q = ref[:, 4:8] * np.sign(ref[:, 4:8] @ ref[0, 4:8])[:, None]
+    return Rotation.from_quat(q.mean(0), scalar_first=True).as_matrix(), np.median(ref[:, 1:4], 0)
+
+
+def static_part(sess, dev, samples=None):
+    """(points, Obs, (R, t) object to world) of static device ``dev`` placed at libsurvive's
+    POSE, for :func:`software.darkroom.stationpose.merge_objects`. ``samples``: the rows
+    (t, sensor, station, axis, angle) to use (default: all of the device's since its first
+    POSE record)."""
+    from .bundle import samples_to_obs
+    ref = sess.reference(dev)
+    if not len(ref):
+        raise DarkRoomError(f"device {dev!r} has no POSE records to place it in the world")
+    if samples is None:
+        s = sess.samples[dev]
+        samples = s[s.t >= ref[0, 0]]
+    return sess.objects[dev].points, samples_to_obs(samples)[0], static_pose(ref)
+
+
 def load_libsurvive_session(rec_path, json_path=None):
     """Load ``*.rec.gz`` and its ``.json`` (default: the name with .gz/.rec.gz -> .rec.json)."""
     rec_path = Path(rec_path)

@@ -253,3 +253,10 @@ def samples_to_obs(samples):
         return Obs(s["station"], s["axis"], s["sensor"], s["angle"]), np.asarray(s["t"], float)
     a = np.asarray(samples, float).reshape(-1, 5)
     return Obs(a[:, 2].astype(int), a[:, 3].astype(int), a[:, 1].astype(int), a[:, 4]), a[:, 0]
+
+
+def object_obs(samples, oid):
+    """The rows of object ``oid`` among tracker samples (t, obj, sensor, station, axis, angle)
+    -> (Obs, times (K,)); K may be 0."""
+    rows = [(t, s, k, a, ang) for t, o, s, k, a, ang in samples if o == oid]
+    return samples_to_obs(rows)

@@ -393,10 +393,7 @@ def cmd_motion(args):
 
 
 def cmd_station_poses(args):
-    from scipy.spatial.transform import Rotation
-
-    from .agreement import load_libsurvive_session
-    from .bundle import samples_to_obs
+    from .agreement import load_libsurvive_session, static_part
     from .stationpose import compare_stations, merge_objects
     if args.angles:
         return _station_poses_plain(args)
@@ -405,14 +402,10 @@ def cmd_station_poses(args):
     for d in args.device or sorted(sess.samples):
         if d not in sess.samples:
             raise DarkRoomError(f"{args.recording}: no device {d!r} (have {sorted(sess.samples)})")
-        ref = sess.reference(d)
-        if not len(ref):
-            raise DarkRoomError(f"{args.recording}: device {d!r} has no POSE records to place it in the world")
-        s = sess.samples[d]
-        obs, _ = samples_to_obs(s[s.t >= ref[0, 0]])
-        q = ref[:, 4:8] * np.sign(ref[:, 4:8] @ ref[0, 4:8])[:, None]   # one hemisphere, then average
-        parts.append((sess.objects[d].points, obs,
-                      (Rotation.from_quat(q.mean(0), scalar_first=True).as_matrix(), np.median(ref[:, 1:4], 0))))
+        try:
+            parts.append(static_part(sess, d))
+        except DarkRoomError as e:
+            raise DarkRoomError(f"{args.recording}: {e}") from None
     P, O = merge_objects(parts)
     est, rms = _locate_stations(args, args.recording, P, O, sess.stations)
     d = compare_stations(est, sess.stations)
@@ -428,13 +421,10 @@ def _locate_stations(args, source, P, O, ref):
     """Station poses from merged static observations; says which station could not be located
     and why, and refuses when none could."""
     from .calibration import get_model
-    from .stationpose import from_static_object
-    why = {}
-    est, rms = from_static_object(P, O, ref, get_model(args.model), reasons=why)
+    from .stationpose import locate_stations
+    est, rms, why = locate_stations(P, O, ref, get_model(args.model), str(source))
     for k, r in sorted(why.items()):
         print(f"  {'AB'[k]}: not located: {r}")
-    if not est:
-        raise DarkRoomError(f"{source}: no station could be located ({why})")
     return est, rms
 
 
@@ -461,19 +451,19 @@ def _save_stations(args, est):
 def _known_parts(args):
     """Plain angles + known object poses -> (stations or None, [(points, Obs, (R, t))])."""
     from .angles import load_known_poses
-    from .bundle import samples_to_obs
+    from .bundle import object_obs
     if not args.known:
         raise DarkRoomError(f"{args.angles}: needs --known (the objects' world poses, e.g. from motion capture)")
     objs, stations, samples, _ = _plain(args, args.angles, need_stations=False)
     known = load_known_poses(args.known)
     parts = []
     for o in objs:
-        rows = [(t, s, k, a, ang) for t, oid, s, k, a, ang in samples if oid == o.id]
-        if not rows:
+        obs, times = object_obs(samples, o.id)
+        if not len(times):
             continue
         if o.id not in known:
             raise DarkRoomError(f"{args.known}: no pose for object {o.id!r} (have {sorted(known)})")
-        parts.append((o.points, samples_to_obs(rows)[0], known[o.id]))
+        parts.append((o.points, obs, known[o.id]))
     if not parts:
         raise DarkRoomError(f"{args.angles}: no angles of the configured objects")
     return stations, parts
@@ -570,20 +560,15 @@ def cmd_calib_fit(args):
 
 
 def cmd_selfcal(args):
-    from .bundle import samples_to_obs
     from .calibration import get_model
     from .inputs import SensorMap, WordDecoder
     from .objects import save_objects
-    from .selfcal import self_calibrate
+    from .selfcal import self_calibrate_samples
     hdr, t_us, words, _, objs, stations = _load_drec(args)
     samples = list(WordDecoder(SensorMap.from_objects(objs)).decode(t_us * 1e-6, words))
-    out, series = [], {}
+    out = []
     for o in objs:
-        rows = [(t, s, k, a, ang) for t, oid, s, k, a, ang in samples if oid == o.id]
-        if len(rows) < 100:
-            raise DarkRoomError(f"{args.drec}: object {o.id!r} has only {len(rows)} samples")
-        obs, times = samples_to_obs(rows)
-        r = self_calibrate(o, obs, times, stations, get_model(args.model))
+        r = self_calibrate_samples(o, samples, stations, get_model(args.model), args.drec)
         print(f"{o.id}: {int((r.n_angles >= 20).sum())}/{len(o)} sensors calibrated, rms {r.rms * 1e6:.0f} urad, "
               f"{r.outliers} outlier angles rejected; moved (mm): {np.round(r.moved * 1e3, 2).tolist()}")
         out.append(r.object)

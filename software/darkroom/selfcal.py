@@ -33,6 +33,21 @@ class SelfCalResult:
     rms: float
 
 
+MIN_SAMPLES = 100      # fewer angles of an object than this: refused, not fitted
+
+
+def self_calibrate_samples(obj, samples, stations, model, source="", **kw):
+    """:func:`self_calibrate` of ``obj`` on its rows among tracker samples (t, obj, sensor,
+    station, axis, angle); DarkRoomError when it has fewer than MIN_SAMPLES."""
+    from .bundle import object_obs
+    from .errors import DarkRoomError
+    obs, times = object_obs(samples, obj.id)
+    if len(times) < MIN_SAMPLES:
+        raise DarkRoomError(f"{source + ': ' if source else ''}object {obj.id!r} has only {len(times)} samples "
+                            f"(self-calibration needs {MIN_SAMPLES})")
+    return self_calibrate(obj, obs, times, stations, model, **kw)
+
+
 def self_calibrate(obj, obs, times, stations, model, frame_s=2 / 30, estimator="mlpe", min_angles=20,
                    point_prior=5e-3):
     """Fit ``obj``'s sensor positions from its samples (Obs + times (K,) s) seen by

@@ -8,6 +8,7 @@
   Needs >= 4 sensors seen on both axes by each station; a planar object whose two mirror
   solutions fit equally well (residuals within 2x, > 2 deg apart) leaves that station out
   with the reason ``ambiguous``.
+- :func:`locate_stations`: the same, refusing (DarkRoomError) when no station is located.
 - :func:`merge_objects`: several static objects at known poses used as one.
 - :func:`refine_from_motion`: the object moved around; all station poses except the gauge
   station ``fixed`` and one motion state per frame are fitted jointly
@@ -88,6 +89,17 @@ def from_static_object(points, obs, stations, model, object_pose=None, reasons=N
         out.append(Station(s.index, R, t_wo - R @ p.t, s.cal, s.name, s.ootx_id))
         rms[s.index] = p.rms
     return out, rms
+
+
+def locate_stations(points, obs, stations, model, source="", object_pose=None):
+    """:func:`from_static_object` that refuses when no station could be located: returns
+    (list of Station, {index: rms rad}, {index: reason a station was left out})."""
+    from .errors import DarkRoomError
+    why = {}
+    est, rms = from_static_object(points, obs, stations, model, object_pose, reasons=why)
+    if not est:
+        raise DarkRoomError(f"{source + ': ' if source else ''}no station could be located ({why})")
+    return est, rms, why
 
 
 def merge_objects(parts):
