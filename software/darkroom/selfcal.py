@@ -34,6 +34,7 @@ class SelfCalResult:
 
 
 MIN_SAMPLES = 100      # fewer angles of an object than this: refused, not fitted
+MIN_ANGLES = 20        # a sensor with fewer inlier angles keeps its configured position
 
 
 def self_calibrate_samples(obj, samples, stations, model, source="", **kw):
@@ -48,7 +49,7 @@ def self_calibrate_samples(obj, samples, stations, model, source="", **kw):
     return self_calibrate(obj, obs, times, stations, model, **kw)
 
 
-def self_calibrate(obj, obs, times, stations, model, frame_s=2 / 30, estimator="mlpe", min_angles=20,
+def self_calibrate(obj, obs, times, stations, model, frame_s=2 / 30, estimator="mlpe", min_angles=MIN_ANGLES,
                    point_prior=5e-3):
     """Fit ``obj``'s sensor positions from its samples (Obs + times (K,) s) seen by
     ``stations`` (poses and calibration known). Returns SelfCalResult."""

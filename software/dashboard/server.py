@@ -225,22 +225,44 @@ class Dashboard:
         return web.json_response({"ok": True, "started": True})
 
     async def _calib(self, request):
+        """Run a calibration fit (``{"fit": calib.FITS key, "window_s": s, "object": id}``) in a
+        worker thread; the result (or the error) is pushed to the page."""
+        from .calib import FITS, run_fit
+        from .sources import HISTORY_S
         if self.source is None:
             return self._fail("calibration fit: no source")
-        from .calib import board_fit
+        body = await self._json(request) or {}
+        name, oid = body.get("fit") or "board", body.get("object") or None
+        if name not in FITS:
+            return self._fail(f"calibration fit {name!r}: not one of {', '.join(FITS)}")
+        try:
+            window_s = float(body.get("window_s", 2.0))
+        except (TypeError, ValueError):
+            window_s = -1.0
+        if not 0 < window_s <= HISTORY_S:
+            return self._fail(f"calibration fit: window_s {body.get('window_s')!r}: not in (0, {HISTORY_S:g}] s")
+        if self._calib_busy:
+            return self._fail(f"calibration fit: busy ({self._calib_busy})")
+        self._calib_busy = name
         loop = asyncio.get_running_loop()
-        self._push({"type": "info", "text": "calibration fit (simulated board) running"})
+        self._push({"type": "info", "text": f"calibration fit {name} running"})
 
         async def run():
             try:
-                res = await loop.run_in_executor(None, board_fit, self.source.stations)
-            except Exception as e:   # no calibrated station yet, a fit failure: shown
-                self.error(f"calibration fit: {e}" if not isinstance(e, DarkRoomError) else str(e))
+                res = await loop.run_in_executor(None, run_fit, name, self.source, window_s, oid)
+            except Exception as e:   # too little data, no stations, a fit failure: shown
+                self.error(str(e) if isinstance(e, DarkRoomError) else f"calibration fit {name}: "
+                                                                       f"{type(e).__name__}: {e}")
                 return
-            self._calib_result = {"type": "calib", "stations": res}
-            self._push(self._calib_result)
+            finally:
+                self._calib_busy = None
+            self._calib_result = res
+            self._push(res)
+            self._push({"type": "info", "text": f"calibration fit {name} done"})
         asyncio.ensure_future(run())
         return web.json_response({"ok": True, "started": True})
+
+    _calib_busy = None
 
     @web.middleware
     async def _same_origin(self, request, handler):

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 
 import numpy as np
 
@@ -37,12 +37,17 @@ def _calibrated(cal):
     return bool(d) and any(abs(v) > 0 for vs in d.values() for v in vs)
 
 
+HISTORY_S = 20.0     # seconds of angle samples a source keeps for the calibration panel's fits
+
+
 class Source:
     """What the dashboard asks a source. Subclasses set ``name``, ``bus``, ``objects``,
-    ``stations`` (may stay None until located) and ``tracker`` (None until tracking)."""
+    ``stations`` (may stay None until located) and ``tracker`` (None until tracking), and
+    pass what they feed the tracker to :meth:`keep` (the calibration panel fits on it)."""
 
     name = "source"
     estimator = "auto"
+    reference_label = None       # what reference_stations() are ("libsurvive", ...), if any
 
     def __init__(self, bus=None):
         self.bus = bus or Bus()
@@ -51,6 +56,46 @@ class Source:
         self.error = None            # a fatal source error, shown in the page
         self._stop = threading.Event()
         self._thread = None
+        self._history = deque()
+        self._hist_lock = threading.Lock()
+
+    # -- the samples the tracker got (for the calibration fits)
+    def keep(self, samples):
+        """Remember tracker samples (t, obj, sensor, station, axis, angle), HISTORY_S long."""
+        with self._hist_lock:
+            self._history.extend(samples)
+            h = self._history
+            while h and h[0][0] < h[-1][0] - HISTORY_S:
+                h.popleft()
+
+    def forget(self):
+        """The source's time restarts (a replay's next pass): drop the history."""
+        with self._hist_lock:
+            self._history.clear()
+
+    def window(self, seconds):
+        """The kept samples of the last ``seconds`` (source time, ending at the newest)."""
+        with self._hist_lock:
+            if not self._history:
+                return []
+            t1 = self._history[-1][0]
+            return [s for s in self._history if s[0] >= t1 - seconds]
+
+    def reference_stations(self):
+        """Station poses the fits are scored against (labelled ``reference_label``), or None."""
+        return None
+
+    def static_part(self, oid, rows):
+        """(points, Obs, (R, t) object to world) of object ``oid`` at rest, from its ``rows``
+        (t, sensor, station, axis, angle): the station-pose fit's input. Default: the
+        source's truth at the rows' middle; DarkRoomError when the source has none."""
+        from software.darkroom.bundle import samples_to_obs
+        obj = next(o for o in self.objects if o.id == oid)
+        obs, times = samples_to_obs(rows)
+        pose = self.truth(oid, float(np.median(times))) if len(times) else None
+        if pose is None:
+            raise DarkRoomError(f"object {oid!r}: no known world pose to locate the stations from")
+        return obj.points, obs, pose
 
     # -- what the page shows
     def ootx(self):
@@ -146,12 +191,14 @@ class _Replay(Source):
         self.loops = 0
         while not self._stop.is_set():
             self._new_tracker()
+            self.forget()
             self.state = f"replaying (pass {self.loops + 1})"
             w0, i = time.monotonic(), 0
             while i < len(t) and not self._stop.is_set():
                 now = t[0] + (time.monotonic() - w0) * self.speed
                 j = int(np.searchsorted(t, now, side="right"))
                 if j > i:
+                    self.keep(self.samples[i:j])
                     self.tracker.feed_many(self.samples[i:j])
                     i = j
                 self._stop.wait(0.01)
@@ -175,6 +222,16 @@ class RecordingSource(_Replay):
         self.samples = sorted((float(r.t), d, int(r.sensor), int(r.station), int(r.axis), float(r.angle))
                               for d in devs for r in self.sess.samples[d])
         self._ref = {d: self.sess.reference(d) for d in devs}
+
+    reference_label = "libsurvive"
+
+    def reference_stations(self):
+        return self.sess.stations
+
+    def static_part(self, oid, rows):
+        """The device at libsurvive's POSE (the ``station-poses`` subcommand's input)."""
+        from software.darkroom.agreement import static_part
+        return static_part(self.sess, oid, rows)
 
     def ootx(self):
         out = super().ootx()
@@ -223,6 +280,11 @@ class DrecSource(_Replay):
         self.samples = sorted(self.decoder.decode(t_us * 1e-6, words))
         self.name = f"drec {path}"
 
+    reference_label = "stations file"
+
+    def reference_stations(self):
+        return self.stations
+
     def counters(self):
         c = super().counters()
         c["rejected_lines"] = dict(self.line_stats)
@@ -257,6 +319,11 @@ class SimSource(Source):
         self.name = f"simulator ({motion})"
         self._ootx = {}
         self._lock = threading.Lock()
+
+    reference_label = "simulator truth"
+
+    def reference_stations(self):
+        return self.stations
 
     def truth(self, oid, t):
         return self._trajs[oid](t) if oid in self._trajs else None
@@ -333,7 +400,9 @@ class SimSource(Source):
             lag = t0 - (time.monotonic() - w0)
             if lag > 0:
                 self._stop.wait(lag)
-            self.tracker.feed_many(hits_to_samples(sim.run(t0, cycle)))
+            samples = hits_to_samples(sim.run(t0, cycle))
+            self.keep(samples)
+            self.tracker.feed_many(samples)
             self._push_ootx(streams, 4)    # 4 syncs per station per cycle
             k += 1
 
@@ -379,6 +448,14 @@ class SessionSource(Source):
 
     def truth(self, oid, t):
         return self._truth(oid, t) if self._truth else None
+
+    def static_part(self, oid, rows):
+        """At rest where the session located the stations from: its truth, else the object
+        frame is the world frame (the session's convention)."""
+        from software.darkroom.bundle import samples_to_obs
+        obs, times = samples_to_obs(rows)
+        pose = self.truth(oid, float(np.median(times))) if len(times) else None
+        return self.session.obj.points, obs, pose or (np.eye(3), np.zeros(3))
 
     def ootx(self):
         s = self.session
@@ -465,6 +542,7 @@ class LiveSource(SessionSource):
             elif last is not None and now - last > self.SILENT_S and not self.error:
                 self.error = f"{self.name}: no datagram for {now - last:.0f} s (source gone?)"
             for t_pub, samples in pk:
+                self.keep(samples)
                 with self._lock:
                     self.session.feed(t_pub, samples)
 

@@ -15,6 +15,8 @@ from software.darkroom.estimators import CHOICES
 from software.darkroom.live import TOPICS
 from software.darkroom.quality import rot_angle_deg
 
+from .calib import FITS as CALIB_FITS
+
 __all__ = ["LiveState", "dumps"]
 
 SWEEPS_PER_S = 120.0 / 4      # each (station, axis) sweeps 30 times a second
@@ -177,7 +179,7 @@ class LiveState:
                    "ootx": ootx, "ootx_bus": dict(self._ootx_bus),
                    "counters": counters, "stats": dict(self._stats),
                    "rates": self._rates_table(), "estimator": getattr(src, "estimator", None),
-                   "estimators": list(CHOICES),
+                   "estimators": list(CHOICES), "calib_fits": CALIB_FITS,
                    "objects": [{"id": o.id, "sensors": len(o),
                                 "pose": self._last_pose.get(o.id)} for o in (src.objects if src else [])],
                    "scene": self.scene(now), "pose_rate_hz": self.pose_rate(now),

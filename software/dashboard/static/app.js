@@ -131,12 +131,45 @@ function onStep(msg) {
   dash.step = msg;
 }
 
+function calibStation(s, ref) {
+  // a calibration fit: angle error against the OOTX truth; a pose fit: error against ref
+  if (s.table != null)
+    return `<div class="calibstation" data-station="${s.station}"><b>station ${s.station}</b>: ` +
+      `residual <span class="rms">${fmt(s.rms_urad, 1)}</span> urad over ${s.n} angles, angle error ` +
+      `vs OOTX over +-60 x 45 deg <span class="angerr">${fmt(s.angle_error_urad, 1)}</span> urad ` +
+      `(uncalibrated ${fmt(s.uncalibrated_urad, 0)} urad)<pre>${esc(s.table)}</pre></div>`;
+  return `<div class="calibstation" data-station="${s.station}"><b>station ${s.station}</b>` +
+    `${s.fixed ? " (gauge, fixed)" : ""}: position <span class="pos">${s.position.map(x => fmt(x, 4)).join(" ")}</span> m, ` +
+    `q ${s.quaternion.map(x => fmt(x, 4)).join(" ")}, residual <span class="rms">${fmt(s.rms_urad, 1)}</span> urad` +
+    (s.pos_err_mm == null ? "" : `; vs ${esc(ref)}: <span class="poserr">${fmt(s.pos_err_mm, 1)}</span> mm, ` +
+      `<span class="roterr">${fmt(s.rot_err_deg, 3)}</span> deg`) + "</div>";
+}
+
 function onCalib(m) {
   dash.calib = m;
-  $("calibresult").innerHTML = m.stations.map(s =>
-    `<div class="calibstation"><b>station ${s.station}</b>: residual ${fmt(s.rms_urad, 1)} urad, ` +
-    `angle error over +-60 x 45 deg <span class="angerr">${fmt(s.angle_error_urad, 1)}</span> urad ` +
-    `(uncalibrated ${fmt(s.uncalibrated_urad, 0)} urad)<pre>${esc(s.table)}</pre></div>`).join("");
+  dash.calibN = (dash.calibN || 0) + 1;
+  const head = m.window ? `<div class="calibhead">${esc(m.title)}: ${m.n_samples} angles, t ` +
+    `${fmt(m.window[0], 2)}..${fmt(m.window[1], 2)} s, objects ${esc((m.objects_used || []).join(", "))}` +
+    (m.not_located && Object.keys(m.not_located).length ? `; not located: ${esc(JSON.stringify(m.not_located))}` : "") +
+    `</div>` : `<div class="calibhead">${esc(m.title || "")}</div>`;
+  const rel = m.relative ? `<div class="calibrel">B seen from A vs ${esc(m.reference)}: ` +
+    `${fmt(m.relative.pos_mm, 1)} mm, ${fmt(m.relative.rot_deg, 3)} deg</div>` : "";
+  const objs = (m.objects || []).map(o => `<div class="calibobj" data-id="${esc(o.id)}"><b>${esc(o.id)}</b>: ` +
+    `<span class="ncal">${o.calibrated}</span>/${o.sensors} sensors calibrated, residual ` +
+    `<span class="rms">${fmt(o.rms_urad, 1)}</span> urad, ${o.outliers} outlier angles; moved vs the config ` +
+    `median <span class="moved">${fmt(o.moved_median_mm, 2)}</span> mm, max ${fmt(o.moved_max_mm, 2)} mm` +
+    (o.truth ? ` (the config is the truth here)` : "") + "</div>").join("");
+  $("calibresult").innerHTML = head + m.stations.map(s => calibStation(s, m.reference)).join("") + rel + objs;
+}
+
+function calibChoices(s) {
+  const sel = $("calibname"), fits = Object.entries(s.calib_fits || {});
+  if (sel.options.length !== fits.length)
+    sel.innerHTML = fits.map(([k, v]) => `<option value="${k}">${esc(v)}</option>`).join("");
+  const ob = $("calibobject"), ids = s.objects.map(o => o.id);
+  if (ob.options.length !== ids.length + 1)
+    ob.innerHTML = '<option value="">(object with most angles)</option>' +
+      ids.map(i => `<option value="${esc(i)}">${esc(i)}</option>`).join("");
 }
 
 function onStatus(s) {
@@ -157,6 +190,7 @@ function onStatus(s) {
   if (sel.options.length !== s.estimators.length)
     sel.innerHTML = s.estimators.map(e => `<option>${e}</option>`).join("");
   if (document.activeElement !== sel && s.estimator) sel.value = s.estimator;
+  calibChoices(s);
   dash.scene = s.scene;
   if (window.View3D) View3D.update(dash.scene);   // the module (view3d.js) may load later
   if (s.motors) motorsPanel(s.motors);
@@ -199,7 +233,8 @@ $("config").addEventListener("change", async ev => {
   ev.target.value = "";
 });
 $("estimator").addEventListener("change", ev => post("/api/estimator", {name: ev.target.value}));
-$("calibfit").addEventListener("click", () => post("/api/calibration", {}));
+$("calibfit").addEventListener("click", () => post("/api/calibration", {
+  fit: $("calibname").value || "board", window_s: +$("calibwindow").value, object: $("calibobject").value || null}));
 $("record").addEventListener("click", () => post("/api/record", {}));
 $("step").addEventListener("click", () => post("/api/step", {
   motor: +$("stepmotor").value, target: +$("steptarget").value,
