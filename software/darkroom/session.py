@@ -27,12 +27,23 @@ from .ootx import UartFrameParser
 from .stationpose import from_static_object
 from .tracker import Tracker
 
-__all__ = ["LiveSession"]
+__all__ = ["LiveSession", "angle_spread", "STILL_RAD"]
+
+STILL_RAD = 2e-4    # an object whose angles spread more than this (rad) in a window moved
+
+
+def angle_spread(sensor, station, axis, angle):
+    """The largest peak-to-peak angle (rad) of any (sensor, station, axis) among the samples:
+    an object at rest spreads by its noise only."""
+    sensor, station, axis = (np.asarray(v, int) for v in (sensor, station, axis))
+    angle = np.asarray(angle, float)
+    key = (sensor * 2 + station) * 2 + axis
+    return max((float(np.ptp(angle[key == k])) for k in np.unique(key)), default=0.0)
 
 
 class LiveSession:
     def __init__(self, obj, model="libsurvive", estimator="auto", locate_s=0.5,
-                 still_rad=2e-4, bus=None):
+                 still_rad=STILL_RAD, bus=None):
         self.obj, self.model, self.estimator = obj, model, estimator
         self.locate_s, self.still_rad = locate_s, still_rad
         self.bus = bus or Bus()
@@ -83,8 +94,7 @@ class LiveSession:
     def _locate(self, t):
         a = np.array([(s[2], s[3], s[4], s[5]) for s in self._window])
         sensor, station, axis, angle = a[:, 0].astype(int), a[:, 1].astype(int), a[:, 2].astype(int), a[:, 3]
-        key = (sensor * 2 + station) * 2 + axis
-        spread = max((np.ptp(angle[key == k]) for k in np.unique(key)), default=0.0)
+        spread = angle_spread(sensor, station, axis, angle)
         if spread > self.still_rad:
             if "moving" not in self.state:
                 self._event(f"object moving ({spread * 1e3:.2f} mrad): waiting for it to rest "

@@ -28,7 +28,7 @@ from software.darkroom.calibration import DEFAULT_MODEL, get_model
 from software.darkroom.errors import DarkRoomError
 from software.darkroom.selfcal import MIN_SAMPLES
 
-__all__ = ["FITS", "board_fit", "run_fit"]
+__all__ = ["FITS", "board_fit", "compute", "prepare", "run_fit"]
 
 FITS = {
     "board": "calibration: simulated board at known poses (calib-fit --method board)",
@@ -87,12 +87,12 @@ def _pose_row(st, ref, rms=None):
 def _need_stations(source):
     if not source.stations:
         raise DarkRoomError("no stations yet (OOTX not decoded or stations not located)")
-    return source.stations
+    return list(source.stations)
 
 
 def _object_rows(source, samples, oid, window_s, what):
-    """(object, Obs, times) of ``oid`` (default: the object with most samples)."""
-    from software.darkroom.bundle import object_obs
+    """(object, its tracker samples) of ``oid`` (default: the object with most samples);
+    DarkRoomError below MIN_SAMPLES."""
     if not source.objects:
         raise DarkRoomError(f"{what}: the source tracks no object")
     if oid is None:
@@ -101,55 +101,77 @@ def _object_rows(source, samples, oid, window_s, what):
     obj = next((o for o in source.objects if o.id == oid), None)
     if obj is None:
         raise DarkRoomError(f"{what}: no object {oid!r} (have {', '.join(o.id for o in source.objects)})")
-    obs, times = object_obs(samples, oid)
-    if len(times) < MIN_SAMPLES:
-        raise DarkRoomError(f"{what}: object {oid!r} has only {len(times)} angle samples in the last "
+    rows = [s for s in samples if s[1] == oid]
+    if len(rows) < MIN_SAMPLES:
+        raise DarkRoomError(f"{what}: object {oid!r} has only {len(rows)} angle samples in the last "
                             f"{window_s:g} s (needs {MIN_SAMPLES}); wait for more data or widen the window")
-    return obj, obs, times
+    return obj, rows
 
 
-def _station_poses(source, samples, window_s, oid, model):
-    from software.darkroom.stationpose import compare_stations, locate_stations, merge_objects
+# Each fit: _prep_<fit>(source, samples, window_s, oid) -> kwargs (cheap, reads the source, in
+# the server) and _fit_<fit>(**kwargs) -> result dict (the darkroom fit: picklable input, so
+# the server runs it in a worker process).
+
+def _prep_station_poses(source, samples, window_s, oid):
+    from software.darkroom.session import STILL_RAD, angle_spread
     stations = _need_stations(source)
-    parts, used = [], []
+    parts, used, moving = [], [], {}
     for o in source.objects:
         if oid is not None and o.id != oid:
             continue
         rows = [(t, s, k, a, ang) for t, ob, s, k, a, ang in samples if ob == o.id]
         if len(rows) < MIN_SAMPLES:
             continue
+        spread = angle_spread(*np.array([r[1:] for r in rows]).T)
+        if spread > STILL_RAD:   # as the live session: a moving object does not locate stations
+            moving[o.id] = spread
+            continue
         parts.append(source.static_part(o.id, rows))
         used.append(o.id)
     if not parts:
-        raise DarkRoomError(f"station poses: no object with {MIN_SAMPLES} angle samples in the last "
-                            f"{window_s:g} s")
+        raise DarkRoomError(f"station poses: no object at rest with {MIN_SAMPLES} angle samples in the last "
+                            f"{window_s:g} s" + (" (moving: " + ", ".join(
+                                f"{k} {v * 1e3:.2f} mrad" for k, v in moving.items()) + ")" if moving else ""))
+    return {"parts": parts, "stations": stations, "ref": source.reference_stations(),
+            "extra": {"objects_used": used, "objects_moving": moving}}
+
+
+def _fit_station_poses(parts, stations, ref, extra, model):
+    from software.darkroom.stationpose import compare_stations, locate_stations, merge_objects
     P, O = merge_objects(parts)
     est, rms, why = locate_stations(P, O, stations, model, "station poses")
-    ref = source.reference_stations()
     d = compare_stations(est, ref) if ref else {}
-    return {"objects_used": used, "not_located": {"AB"[k]: v for k, v in why.items()},
+    return {**extra, "not_located": {"AB"[k]: v for k, v in why.items()},
             "stations": [_pose_row(s, d, rms[s.index]) for s in est], "relative": d.get("relative")}
 
 
-def _station_refine(source, samples, window_s, oid, model):
+def _prep_object(what):
+    def prep(source, samples, window_s, oid):
+        obj, rows = _object_rows(source, samples, oid, window_s, what)
+        return {"obj": obj, "rows": rows, "stations": _need_stations(source),
+                "ref": source.reference_stations(), "truth_is_config": source.reference_label == "simulator truth",
+                "window_s": window_s}
+    return prep
+
+
+def _fit_station_refine(obj, rows, stations, ref, model, **_):
+    from software.darkroom.bundle import object_obs
     from software.darkroom.stationpose import compare_stations, refine_from_motion
-    stations = _need_stations(source)
-    obj, obs, times = _object_rows(source, samples, oid, window_s, "station refine")
+    obs, times = object_obs(rows, obj.id)
     est, res = refine_from_motion(obj.points, obs, times, stations, model, fixed=0)
-    ref = source.reference_stations()
     d = compare_stations(est, ref) if ref else {}
-    rows = [_pose_row(s, d, res.rms) for s in est]
-    for r in rows:
+    out = [_pose_row(s, d, res.rms) for s in est]
+    for r in out:
         r["fixed"] = r["station"] == "A"
-    return {"objects_used": [obj.id], "stations": rows, "relative": d.get("relative"),
+    return {"objects_used": [obj.id], "stations": out, "relative": d.get("relative"),
             "rms_urad": res.rms * 1e6, "inliers": int(res.inliers.sum())}
 
 
-def _calib_motion(source, samples, window_s, oid, model):
+def _fit_calib_motion(obj, rows, stations, model, **_):
+    from software.darkroom.bundle import object_obs
     from software.darkroom.calibfit import fit_from_motion
     from software.darkroom.lighthouse import Station
-    stations = _need_stations(source)
-    obj, obs, times = _object_rows(source, samples, oid, window_s, "calibration from motion")
+    obs, times = object_obs(rows, obj.id)
     blank = [Station(s.index, s.R, s.t, None, s.name, s.ootx_id) for s in stations]   # start uncalibrated
     fits, res = fit_from_motion(obj.points, obs, times, blank, model, iterations=1)
     truth = {s.index: s.cal for s in stations}
@@ -157,43 +179,57 @@ def _calib_motion(source, samples, window_s, oid, model):
             "stations": [_cal_row(fits[k], truth.get(k), model) for k in sorted(fits)]}
 
 
-def _selfcal(source, samples, window_s, oid, model):
+def _fit_selfcal(obj, rows, stations, model, truth_is_config, window_s, **_):
+    from software.darkroom.bundle import object_obs
     from software.darkroom.selfcal import MIN_ANGLES, self_calibrate_samples
-    stations = _need_stations(source)
-    obj, obs, _ = _object_rows(source, samples, oid, window_s, "self-calibration")
+    obs, _ = object_obs(rows, obj.id)
     seen = int((np.bincount(obs.sensor, minlength=len(obj)) >= MIN_ANGLES).sum())
     if seen < 3:   # the result is aligned to the config on the calibrated sensors (Kabsch)
         raise DarkRoomError(f"self-calibration: only {seen} sensors of {obj.id!r} have {MIN_ANGLES} angles "
                             f"in the last {window_s:g} s (needs 3); widen the window")
-    r = self_calibrate_samples(obj, samples, stations, model, "self-calibration")
+    r = self_calibrate_samples(obj, rows, stations, model, "self-calibration")
     ok = r.n_angles >= MIN_ANGLES
     return {"objects_used": [obj.id], "stations": [], "objects": [{
         "id": obj.id, "sensors": len(obj), "calibrated": int(ok.sum()), "rms_urad": r.rms * 1e6,
         "outliers": r.outliers, "moved_mm": r.moved * 1e3,
         "moved_median_mm": float(np.median(r.moved[ok]) * 1e3) if ok.any() else None,
         "moved_max_mm": float(np.max(r.moved[ok]) * 1e3) if ok.any() else None,
-        "truth": "the source's object config" if source.reference_label == "simulator truth" else None}]}
+        "truth": "the source's object config" if truth_is_config else None}]}
 
 
-_RUN = {"station-poses": _station_poses, "station-refine": _station_refine,
-        "calib-motion": _calib_motion, "selfcal": _selfcal}
+_FITS = {"station-poses": (_prep_station_poses, _fit_station_poses),
+         "station-refine": (_prep_object("station refine"), _fit_station_refine),
+         "calib-motion": (_prep_object("calibration from motion"), _fit_calib_motion),
+         "selfcal": (_prep_object("self-calibration"), _fit_selfcal)}
 
 
-def run_fit(name, source, window_s=2.0, oid=None, model=DEFAULT_MODEL):
-    """Run fit ``name`` (:data:`FITS`) on ``source``; the page's ``calib`` message."""
+def prepare(name, source, window_s=2.0, oid=None, model=DEFAULT_MODEL):
+    """The input of fit ``name`` (:data:`FITS`) from ``source``: (name, msg, kwargs), cheap;
+    :func:`compute` runs the fit on it (picklable: the server sends it to a worker process)."""
     if name not in FITS:
         raise DarkRoomError(f"calibration fit {name!r}: not one of {', '.join(FITS)}")
     msg = {"type": "calib", "fit": name, "title": FITS[name], "reference": source.reference_label,
            "window": None, "n_samples": None, "objects": []}
     if name == "board":
-        msg["stations"] = board_fit(source.stations, model)
-        return msg
+        return name, msg, {"stations": list(source.stations or []), "model": model}
     samples = source.window(window_s)
     if not samples:
         raise DarkRoomError(f"{name}: no angle samples from the source yet")
     msg.update(window=[samples[0][0], samples[-1][0]], n_samples=len(samples), window_s=window_s)
+    return name, msg, {**_FITS[name][0](source, samples, window_s, oid), "model": model}
+
+
+def compute(name, msg, kw):
+    """Run a :func:`prepare`d fit; the page's ``calib`` message."""
+    if name == "board":
+        return {**msg, "stations": board_fit(**kw)}
+    kw = {**kw, "model": get_model(kw["model"])}
     try:
-        msg.update(_RUN[name](source, samples, window_s, oid, get_model(model)))
+        return {**msg, **_FITS[name][1](**kw)}
     except (np.linalg.LinAlgError, ValueError) as e:   # e.g. too few frames for a least-squares fit
-        raise DarkRoomError(f"{name}: the fit failed on {len(samples)} samples ({type(e).__name__}: {e})") from None
-    return msg
+        raise DarkRoomError(f"{name}: the fit failed on {msg['n_samples']} samples ({type(e).__name__}: {e})") from None
+
+
+def run_fit(name, source, window_s=2.0, oid=None, model=DEFAULT_MODEL):
+    """Fit ``name`` on ``source`` in this thread (:func:`prepare` + :func:`compute`)."""
+    return compute(*prepare(name, source, window_s, oid, model))

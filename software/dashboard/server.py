@@ -227,7 +227,7 @@ class Dashboard:
     async def _calib(self, request):
         """Run a calibration fit (``{"fit": calib.FITS key, "window_s": s, "object": id}``) in a
         worker thread; the result (or the error) is pushed to the page."""
-        from .calib import FITS, run_fit
+        from .calib import FITS, compute, prepare
         from .sources import HISTORY_S
         if self.source is None:
             return self._fail("calibration fit: no source")
@@ -248,9 +248,13 @@ class Dashboard:
         self._push({"type": "info", "text": f"calibration fit {name} running"})
 
         async def run():
-            try:
-                res = await loop.run_in_executor(None, run_fit, name, self.source, window_s, oid)
+            try:   # the input from the source in a thread, the fit in the worker process
+                job = await loop.run_in_executor(None, prepare, name, self.source, window_s, oid)
+                res = await loop.run_in_executor(self._fit_pool(), compute, *job)
             except Exception as e:   # too little data, no stations, a fit failure: shown
+                from concurrent.futures.process import BrokenProcessPool
+                if isinstance(e, BrokenProcessPool):   # the worker died (killed, out of memory)
+                    self._pool = None
                 self.error(str(e) if isinstance(e, DarkRoomError) else f"calibration fit {name}: "
                                                                        f"{type(e).__name__}: {e}")
                 return
@@ -263,6 +267,17 @@ class Dashboard:
         return web.json_response({"ok": True, "started": True})
 
     _calib_busy = None
+    _pool = None
+
+    def _fit_pool(self):
+        """One worker process for the fits, started at the first: in a thread of this process
+        the bundle fits ran 4x (idle machine) to 25x (loaded) slower, taking turns at the GIL
+        with the source's tracker thread (and slowing the tracker in turn)."""
+        if self._pool is None:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+            self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        return self._pool
 
     @web.middleware
     async def _same_origin(self, request, handler):
@@ -327,6 +342,11 @@ class Dashboard:
         loop.close()
 
     def stop(self):
+        if self._pool is not None:   # a fit still running is of no use to anyone: ended
+            procs = list(getattr(self._pool, "_processes", {}).values())
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            for p in procs:
+                p.terminate()
         self.state.detach()
         if self.motors is not None:
             self.motors.stop()

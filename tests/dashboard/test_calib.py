@@ -130,3 +130,26 @@ def test_recorded_source_fits(browser, serve, tmp_path):
     assert _page_numbers(browser, ".ncal") == [o["calibrated"]]
     browser.save_screenshot(str(tmp_path / "calib_selfcal.png"))
     assert np.isfinite(o["rms_urad"])
+
+
+def test_simulated_source_fits(browser, serve):
+    """The simulator's object wanders: the station-pose fit (objects at rest) refuses it with an
+    error in the page; self-calibration's result is scored against the config (the truth here):
+    65 urad noise at ~2.5 m is ~0.16 mm per angle, 1 s gave a median of 1.0 mm over the sensors
+    seen 20 times (point prior 5 mm): allowed 3 mm."""
+    from software.dashboard.sources import SimSource
+    dash = serve(SimSource())
+    _open(browser, dash)
+    wait_js(browser, "window.dash.poses > 10 && document.getElementById('calibname').options.length >= 5",
+            20, "poses and the fit choice")
+    browser.execute_script("document.getElementById('calibname').value = 'station-poses';"
+                           "document.getElementById('calibwindow').value = '1';")
+    browser.find_element(By.ID, "calibfit").click()
+    text = wait_js(browser, "[...document.querySelectorAll('#errors .error')].map(e => e.textContent)"
+                            ".find(t => t.includes('station poses'))", 20, "moving-object error")
+    assert "moving: box" in text
+    m = _run(browser, "selfcal", 1.0)
+    o = m["objects"][0]
+    assert m["reference"] == "simulator truth" and o["truth"]
+    assert o["calibrated"] >= 3 and o["moved_median_mm"] < 3.0, o
+    assert _page_numbers(browser, ".moved") == pytest.approx([o["moved_median_mm"]], abs=0.0051)
