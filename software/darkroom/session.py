@@ -32,13 +32,17 @@ __all__ = ["LiveSession", "angle_spread", "STILL_RAD"]
 STILL_RAD = 2e-4    # an object whose angles spread more than this (rad) in a window moved
 
 
-def angle_spread(sensor, station, axis, angle):
-    """The largest peak-to-peak angle (rad) of any (sensor, station, axis) among the samples:
-    an object at rest spreads by its noise only."""
+def angle_spread(sensor, station, axis, angle, trim=0.0):
+    """The largest spread (rad) of the angles of any (sensor, station, axis) among the samples:
+    an object at rest spreads by its noise only. ``trim`` 0: peak to peak; e.g. 0.05: the
+    5th to 95th percentile (a real recording's reflections spike a few angles by ~1 mrad)."""
     sensor, station, axis = (np.asarray(v, int) for v in (sensor, station, axis))
     angle = np.asarray(angle, float)
     key = (sensor * 2 + station) * 2 + axis
-    return max((float(np.ptp(angle[key == k])) for k in np.unique(key)), default=0.0)
+
+    def spread(a):
+        return float(np.ptp(a)) if trim <= 0 else float(np.subtract(*np.quantile(a, [1 - trim, trim])))
+    return max((spread(angle[key == k]) for k in np.unique(key)), default=0.0)
 
 
 class LiveSession:

@@ -122,8 +122,11 @@ def _prep_station_poses(source, samples, window_s, oid):
         rows = [(t, s, k, a, ang) for t, ob, s, k, a, ang in samples if ob == o.id]
         if len(rows) < MIN_SAMPLES:
             continue
-        spread = angle_spread(*np.array([r[1:] for r in rows]).T)
-        if spread > STILL_RAD:   # as the live session: a moving object does not locate stations
+        # at rest? the live session's test, on the interquartile range: the shared recording's
+        # devices at rest spread <= 134 urad in any 0.3-5 s window (reflections spike its peak-to-peak to ~800),
+        # the simulator's wandering object >= 2700 urad in 0.1 s
+        spread = angle_spread(*np.array([r[1:] for r in rows]).T, trim=0.25)
+        if spread > STILL_RAD:
             moving[o.id] = spread
             continue
         parts.append(source.static_part(o.id, rows))

@@ -417,6 +417,9 @@ class SessionSource(Source):
         self.objects = [session.obj]
         self._truth = truth
         self.name = "live session"
+        # whoever feeds the session, its tracker's angles (from the stations' location on)
+        self._unkeep = session.bus.subscribe("angles", lambda p: self.keep(
+            ((p["t"], p["object"], p["sensor"], p["station"], p["axis"], p["angle"]),)))
 
     @property
     def stations(self):
@@ -476,6 +479,10 @@ class SessionSource(Source):
 
     def start(self):
         return self
+
+    def stop(self):
+        self._unkeep()
+        super().stop()
 
 
 class LiveSource(SessionSource):
@@ -542,7 +549,6 @@ class LiveSource(SessionSource):
             elif last is not None and now - last > self.SILENT_S and not self.error:
                 self.error = f"{self.name}: no datagram for {now - last:.0f} s (source gone?)"
             for t_pub, samples in pk:
-                self.keep(samples)
                 with self._lock:
                     self.session.feed(t_pub, samples)
 

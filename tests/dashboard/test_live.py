@@ -8,6 +8,7 @@ import time
 import zlib
 
 import numpy as np
+from selenium.webdriver.common.by import By
 
 from software.darkroom import scenarios
 from software.darkroom.objects import assign_channels, save_objects
@@ -70,6 +71,17 @@ def test_live_session_source(browser, serve, tmp_path):
         assert np.linalg.norm(pos) < 0.01
         wait_js(browser, "window.dash.scene.stations.length === 2", 10, "located stations in the 3D view")
         browser.save_screenshot(str(tmp_path / "live.png"))
+        # the calibration panel on the session's tracked angles: the resting object (the world
+        # frame) locates both stations where the session did from its first 0.5 s (20 urad
+        # noise at ~2.5 m: sub-millimetre; allowed 10 mm)
+        browser.execute_script("document.getElementById('calibname').value = 'station-poses';"
+                               "document.getElementById('calibwindow').value = '1';")
+        browser.find_element(By.ID, "calibfit").click()
+        m = wait_js(browser, "window.dash.calib && window.dash.calib.fit === 'station-poses' && window.dash.calib",
+                    60, "station poses from the live angles")
+        assert m["reference"] is None and [s["station"] for s in m["stations"]] == ["A", "B"]
+        for s, loc in zip(m["stations"], src.session.stations):
+            assert np.linalg.norm(np.array(s["position"]) - loc.t) < 0.01, (s, loc.t)
         # the words stop (the board or the simulation went away): an error in the page
         wait_js(browser, "[...document.querySelectorAll('#errors .error')]"
                          ".some(e => e.textContent.includes('no datagram'))", 15, "source gone")
