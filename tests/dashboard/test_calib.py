@@ -71,6 +71,11 @@ def _rows(win, oid):
     return samples_to_obs([(t, s, k, a, ang) for t, o, s, k, a, ang in win if o == oid])
 
 
+def _shot(browser, path):
+    browser.execute_script("document.getElementById('calibration').scrollIntoView()")
+    browser.save_screenshot(str(path))
+
+
 def _page_numbers(browser, css):
     return [float(e.text) for e in browser.find_elements(By.CSS_SELECTOR, f"#calibresult {css}")]
 
@@ -112,7 +117,7 @@ def test_recorded_source_fits(browser, serve, tmp_path):
         lim_mm, lim_deg = POSE_TOL[s["station"]]
         assert s["pos_err_mm"] < lim_mm and s["rot_err_deg"] < lim_deg, s
     assert _page_numbers(browser, ".poserr") == pytest.approx([s["pos_err_mm"] for s in m["stations"]], abs=0.051)
-    browser.save_screenshot(str(tmp_path / "calib_station_poses.png"))
+    _shot(browser, tmp_path / "calib_station_poses.png")
 
     # the bundle fits: each result's darkroom reference computed in a process of its own while
     # the page runs the next (in this process's threads it would take turns at the GIL with
@@ -140,7 +145,7 @@ def test_recorded_source_fits(browser, serve, tmp_path):
         refs["selfcal"] = pool.submit(_ref_selfcal, obj, _rows(_same_samples(src, m_sc), OBJ), src.stations)
         o = m_sc["objects"][0]
         assert _page_numbers(browser, ".ncal") == [o["calibrated"]] and np.isfinite(o["rms_urad"])
-        browser.save_screenshot(str(tmp_path / "calib_selfcal.png"))
+        _shot(browser, tmp_path / "calib_selfcal.png")
 
         rms, t_b = refs["refine"].result(timeout=300)
         assert m_ref["rms_urad"] == pytest.approx(rms * 1e6, rel=1e-6)
