@@ -33,7 +33,23 @@ class SelfCalResult:
     rms: float
 
 
-def self_calibrate(obj, obs, times, stations, model, frame_s=2 / 30, estimator="mlpe", min_angles=20,
+MIN_SAMPLES = 100      # fewer angles of an object than this: refused, not fitted
+MIN_ANGLES = 20        # a sensor with fewer inlier angles keeps its configured position
+
+
+def self_calibrate_samples(obj, samples, stations, model, source="", **kw):
+    """:func:`self_calibrate` of ``obj`` on its rows among tracker samples (t, obj, sensor,
+    station, axis, angle); DarkRoomError when it has fewer than MIN_SAMPLES."""
+    from .bundle import object_obs
+    from .errors import DarkRoomError
+    obs, times = object_obs(samples, obj.id)
+    if len(times) < MIN_SAMPLES:
+        raise DarkRoomError(f"{source + ': ' if source else ''}object {obj.id!r} has only {len(times)} samples "
+                            f"(self-calibration needs {MIN_SAMPLES})")
+    return self_calibrate(obj, obs, times, stations, model, **kw)
+
+
+def self_calibrate(obj, obs, times, stations, model, frame_s=2 / 30, estimator="mlpe", min_angles=MIN_ANGLES,
                    point_prior=5e-3):
     """Fit ``obj``'s sensor positions from its samples (Obs + times (K,) s) seen by
     ``stations`` (poses and calibration known). Returns SelfCalResult."""

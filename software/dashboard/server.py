@@ -225,22 +225,59 @@ class Dashboard:
         return web.json_response({"ok": True, "started": True})
 
     async def _calib(self, request):
+        """Run a calibration fit (``{"fit": calib.FITS key, "window_s": s, "object": id}``) in a
+        worker thread; the result (or the error) is pushed to the page."""
+        from .calib import FITS, compute, prepare
+        from .sources import HISTORY_S
         if self.source is None:
             return self._fail("calibration fit: no source")
-        from .calib import board_fit
+        body = await self._json(request) or {}
+        name, oid = body.get("fit") or "board", body.get("object") or None
+        if name not in FITS:
+            return self._fail(f"calibration fit {name!r}: not one of {', '.join(FITS)}")
+        try:
+            window_s = float(body.get("window_s", 2.0))
+        except (TypeError, ValueError):
+            window_s = -1.0
+        if not 0 < window_s <= HISTORY_S:
+            return self._fail(f"calibration fit: window_s {body.get('window_s')!r}: not in (0, {HISTORY_S:g}] s")
+        if self._calib_busy:
+            return self._fail(f"calibration fit: busy ({self._calib_busy})")
+        self._calib_busy = name
         loop = asyncio.get_running_loop()
-        self._push({"type": "info", "text": "calibration fit (simulated board) running"})
+        self._push({"type": "info", "text": f"calibration fit {name} running"})
 
         async def run():
-            try:
-                res = await loop.run_in_executor(None, board_fit, self.source.stations)
-            except Exception as e:   # no calibrated station yet, a fit failure: shown
-                self.error(f"calibration fit: {e}" if not isinstance(e, DarkRoomError) else str(e))
+            try:   # the input from the source in a thread, the fit in the worker process
+                job = await loop.run_in_executor(None, prepare, name, self.source, window_s, oid)
+                res = await loop.run_in_executor(self._fit_pool(), compute, *job)
+            except Exception as e:   # too little data, no stations, a fit failure: shown
+                from concurrent.futures.process import BrokenProcessPool
+                if isinstance(e, BrokenProcessPool):   # the worker died (killed, out of memory)
+                    self._pool = None
+                self.error(str(e) if isinstance(e, DarkRoomError) else f"calibration fit {name}: "
+                                                                       f"{type(e).__name__}: {e}")
                 return
-            self._calib_result = {"type": "calib", "stations": res}
-            self._push(self._calib_result)
+            finally:
+                self._calib_busy = None
+            self._calib_result = res
+            self._push(res)
+            self._push({"type": "info", "text": f"calibration fit {name} done"})
         asyncio.ensure_future(run())
         return web.json_response({"ok": True, "started": True})
+
+    _calib_busy = None
+    _pool = None
+
+    def _fit_pool(self):
+        """One worker process for the fits, started at the first: in a thread of this process
+        the bundle fits ran 4x (idle machine) to 25x (loaded) slower, taking turns at the GIL
+        with the source's tracker thread (and slowing the tracker in turn)."""
+        if self._pool is None:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+            self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        return self._pool
 
     @web.middleware
     async def _same_origin(self, request, handler):
@@ -305,6 +342,11 @@ class Dashboard:
         loop.close()
 
     def stop(self):
+        if self._pool is not None:   # a fit still running is of no use to anyone: ended
+            procs = list(getattr(self._pool, "_processes", {}).values())
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            for p in procs:
+                p.terminate()
         self.state.detach()
         if self.motors is not None:
             self.motors.stop()
