@@ -189,17 +189,26 @@ def sdo(m, pc, op, node, index, sub, value=0, width=0, tag=1, cycles=50):
               m.address)
     for k in range(1, cycles + 1):
         m.step()
-        pc.settimeout(0)
-        try:
-            while True:
-                d = pc.recv(2048)
-                if d[:4] == P.SDR_MAGIC:
-                    return P.parse_sdo_result(d), k
-        except BlockingIOError:
-            pass
-        finally:
-            pc.settimeout(1.0)
+        got = sdo_results(pc)
+        if got:
+            return got[0], k
     return None, cycles
+
+
+def sdo_results(pc):
+    """The SDO results waiting on the PC's socket now (feedback skipped)."""
+    out = []
+    pc.settimeout(0)
+    try:
+        while True:
+            d = pc.recv(2048)
+            if d[:4] == P.SDR_MAGIC:
+                out.append(P.parse_sdo_result(d))
+    except BlockingIOError:
+        pass
+    finally:
+        pc.settimeout(1.0)
+    return out
 
 
 def test_sdo_read_identity_is_od_default_and_takes_cycles(mn):
@@ -287,17 +296,8 @@ def test_sdo_busy_offline_timeout(mn):
     got = {}
     for _ in range(10):
         m.step()
-        pc.settimeout(0)
-        try:
-            while True:
-                d = pc.recv(2048)
-                if d[:4] == P.SDR_MAGIC:
-                    r = P.parse_sdo_result(d)
-                    got[r.tag] = r
-        except BlockingIOError:
-            pass
+        got.update((r.tag, r) for r in sdo_results(pc))
     assert P.SDO_STATUS[got[2].status] == "busy" and got[1].status == 0 and got[3].status == 0
-    pc.settimeout(1.0)
     m.offline.add(3)
     r, k = sdo(m, pc, 0, 3, 0x1018, 1)
     assert P.SDO_STATUS[r.status] == "offline" and k == 1
