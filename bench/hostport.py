@@ -56,7 +56,6 @@ from tests import plnet_model  # noqa: E402
 PORT = 2490                # consoles inside the namespace (MN; CN k on PORT + k)
 TAP = "hosttap0"
 CLK_NS = 20
-SV_IDENT = 0x01            # SoA RequestedServiceID IdentRequest
 PWM = 3                    # MyoControl's PWM mode: the virtual board turns without gains
 CMD_TIMEOUT_S = 180        # console replies: the simulated UART is cycle-accurate
 
@@ -88,13 +87,8 @@ def kv(text):
 
 
 def operational(pcap, n0, cns):
-    """Every CN's latest PRes since the MN's first IdentRequest after frame n0 says
-    OPERATIONAL (watched in the capture: console polling would hold the MN firmware up)."""
-    last, new = {}, False
-    for f in read_pcap(pcap)[n0:]:
-        new = new or (f.data[14] == plf.MT_SOA and f.data[20] == SV_IDENT)
-        if new and f.data[14] == plf.MT_PRES:
-            last[f.data[16]] = f.data[17]
+    """Every CN's latest PRes since the MN's boot after frame n0 says OPERATIONAL."""
+    last = plf.cn_states_since_boot(read_pcap(pcap)[n0:])
     return all(last.get(k) == plf.ST_OPERATIONAL for k in cns)
 
 
@@ -127,16 +121,15 @@ def roundtrips(c, targets, n, timeout):
         v = 1000 + 37 * k + 11                       # not a value any earlier step sent
         c.set_many([(node, m, PWM, v) for node, m in targets])
         end = time.time() + timeout
-        while time.time() < end:
+        s = None
+        while time.time() < end and s is None:
             s = c.recv(timeout)
-            if s is None:
-                break
-            if all(mo.setpoint == v for mo in s.motors().values()):
-                fb0, fb1 = f0.feedback, s.feedback
-                out.append(((fb1.time_ns - fb0.time_ns) / 1000, fb1.cycle - fb0.cycle))
-                break
-        else:
+            if s is not None and not all(mo.setpoint == v for mo in s.motors().values()):
+                s = None
+        if s is None:      # (a silent MN, too: never a round trip left out unseen)
             raise Failed(f"round trip {k}: setpoint {v} not in the feedback")
+        fb0, fb1 = f0.feedback, s.feedback
+        out.append(((fb1.time_ns - fb0.time_ns) / 1000, fb1.cycle - fb0.cycle))
     return out
 
 
@@ -169,13 +162,15 @@ def motors_at_1khz(pcap, n0, fbs, targets):
     sent = [loop_value(f.cycle) for f in fbs[:-2]]
     fb_t = [f.time_ns for f in fbs]
     fb_gap = max(b - a for a, b in zip(fb_t, fb_t[1:]))
+    records = {}                # node -> [(start, its 12 (setpoint, mode))], unpacked once
+    for f in preqs:
+        records.setdefault(f.data[15], []).append(
+            (f.start, plf.unpack_setpoints(f.data[plf.HDR:plf.HDR + plf.PREQ_PAYLOAD])))
     ok = 0
     for node, m in targets:
         first = {}
-        for f in preqs:
-            if f.data[15] == node:
-                sp = plf.unpack_setpoints(f.data[24:24 + plf.PREQ_PAYLOAD])[m][0]
-                first.setdefault(sp, f.start)
+        for start, sps in records.get(node, ()):
+            first.setdefault(sps[m][0], start)
         t = [first.get(v) for v in sent]
         sp_ok = None not in t and all(0 < b - a <= ms for a, b in zip(t, t[1:]))
         fb_ok = fb_gap <= 1_000_000 and all(any(nd.node == node for nd in f.nodes) for f in fbs)
@@ -186,7 +181,9 @@ def motors_at_1khz(pcap, n0, fbs, targets):
 
 def sdo_cycles(sock, n, timeout):
     """n SDO reads of CN 1's 0x1018/2 through the MN: MN cycles from the feedback after
-    which the request left to the first feedback after its result came (an upper bound)."""
+    which the request left to the first feedback after its result came (an upper bound).
+    On the raw socket, not Client.sdo_read: the figure needs the order of result and
+    feedback datagrams, which the client hides (it keeps feedback aside during a call)."""
     out = []
     sock.settimeout(timeout)
     for k in range(n):

@@ -55,7 +55,6 @@ N = 5
 CYCLES = 40
 CMD_TIMEOUT_S = 180     # console replies: the simulated UART is cycle-accurate (115200 baud),
                         # a few hundred characters take ~1 min of wall time at ~30 k clocks/s
-SV_IDENT = 0x01          # SoA RequestedServiceID IdentRequest (reference sheet)
 RESPONSE_NS = 1000        # the CN assist's IdentResponse ResponseTime
 ASYNC_RESPONSE_NS = 50000  # pl mn -a default (PL_ASYNC_RESPONSE_US in software/firmware/pl_defs.h)
 
@@ -162,11 +161,7 @@ def trial(mn, pcap, cycle_us, cns, mtu, cycles=CYCLES):
     # watched in the capture, not on the console: console output holds the MN firmware up
     # (cycles it does not follow), so polling `pl nodes` would slow the boot it measures
     def operational():
-        last, new = {}, False           # each CN's NMT state in its latest PRes since the
-        for f in read_pcap(pcap)[n_start:]:     # new MN's first IdentRequest
-            new = new or (f.data[14] == plf.MT_SOA and f.data[20] == SV_IDENT)
-            if new and f.data[14] == plf.MT_PRES:
-                last[f.data[16]] = f.data[17]
+        last = plf.cn_states_since_boot(read_pcap(pcap)[n_start:])
         return all(last.get(k) == plf.ST_OPERATIONAL for k in range(1, cns + 1))
     try:
         wait("CNs OPERATIONAL", operational, BOOT_TIMEOUT_S)

@@ -93,15 +93,12 @@ DP83848 = RmiiTiming(phy_tco_min=2.0, phy_tco_max=14.0, phy_tsu=4.0, phy_th=2.0,
 RMII_CLOCKS = {"rmii_eth": "rmii_ref_clk", "rmii_hosteth": "rmii_host_ref_clk"}
 
 
-def rmii_in(prefix="rmii_eth"):
+def rmii_in(prefix):
     return (f"{prefix}_crs_dv", f"{prefix}_rx_data[*]")
 
 
-def rmii_out(prefix="rmii_eth"):
+def rmii_out(prefix):
     return (f"{prefix}_tx_en", f"{prefix}_tx_data[*]")
-
-
-RMII_IN, RMII_OUT = rmii_in(), rmii_out()
 
 
 def rmii_budget(t=DP83848, period=SYS_PERIOD_NS):
@@ -148,8 +145,7 @@ def sdc_commands(rmii, inputs, outputs, timing=DP83848):
     """Extra .sdc lines after LiteX's ``create_clock clk50`` and ``derive_pll_clocks``.
 
     ``rmii``: the top-level port prefixes of the build's RMII PHYs (keys of
-    :data:`RMII_CLOCKS`, e.g. ``["rmii_eth", "rmii_hosteth"]``; ``True`` / ``False`` are the
-    one POWERLINK PHY / none).  ``inputs`` / ``outputs``: the top-level port names
+    :data:`RMII_CLOCKS`, e.g. ``["rmii_eth", "rmii_hosteth"]``; empty: none).  ``inputs`` / ``outputs``: the top-level port names
     (:func:`top_ports`); every one that is not an RMII data pin or the board clock is
     false-pathed, because the fabric treats it as asynchronous: switches, UART RX, MISO and
     lighthouse sensors go through 2-flop synchronisers; the SPI, UART and LED outputs change
@@ -157,8 +153,6 @@ def sdc_commands(rmii, inputs, outputs, timing=DP83848):
     cores (MyoControl's SCK divider and select hold), not by a path delay.  MDC/MDIO are a
     2.5 MHz software-timed bus and rst_n is static."""
     t = timing
-    if isinstance(rmii, bool):
-        rmii = ["rmii_eth"] if rmii else []
     for prefix in rmii:
         if prefix not in RMII_CLOCKS:
             raise ValueError(f"sdc_commands: unknown RMII PHY {prefix!r} "

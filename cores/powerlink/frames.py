@@ -15,11 +15,11 @@ __all__ = [
     "ETHERTYPE", "MIN_FRAME", "MAX_FRAME", "MAX_PAYLOAD",
     "MT_SOC", "MT_PREQ", "MT_PRES", "MT_SOA", "MT_ASND",
     "NODE_MN", "NODE_BCAST", "FL_MC", "FL_PS", "FL_MS", "FL_EN", "FL_EA", "FL_ER", "FL_RD",
-    "SV_NONE", "SV_UNSPEC", "EPL_VERSION", "ST_OPERATIONAL",
+    "SV_NONE", "SV_IDENT", "SV_UNSPEC", "EPL_VERSION", "ST_OPERATIONAL",
     "MOTORS", "PREQ_MOTOR_BYTES", "PRES_MOTOR_BYTES", "PREQ_PAYLOAD", "PRES_PAYLOAD",
     "HDR", "MAC_SOC", "MAC_PRES", "MAC_SOA", "node_mac",
     "fcs", "with_fcs", "check_fcs", "pad",
-    "soc", "preq", "pres", "soa", "parse",
+    "soc", "preq", "pres", "soa", "parse", "cn_states_since_boot",
     "pack_setpoints", "unpack_setpoints", "pack_feedback", "unpack_feedback",
     "BIT_NS", "IFG_BYTES", "PREAMBLE_BYTES", "wire_time_ns", "min_cycle_us",
     "CN_MTU", "CN_ASYNC_GUARD_NS",
@@ -33,7 +33,7 @@ MAX_PAYLOAD = 1490
 MT_SOC, MT_PREQ, MT_PRES, MT_SOA, MT_ASND = 0x01, 0x03, 0x04, 0x05, 0x06
 NODE_MN, NODE_BCAST = 240, 255
 FL_MC, FL_PS, FL_MS, FL_EN, FL_EA, FL_ER, FL_RD = 0x80, 0x40, 0x20, 0x10, 0x04, 0x02, 0x01
-SV_NONE, SV_UNSPEC = 0x00, 0xFF
+SV_NONE, SV_IDENT, SV_UNSPEC = 0x00, 0x01, 0xFF     # SoA RequestedServiceID
 EPL_VERSION = 0x20
 ST_OPERATIONAL = 0xFD
 
@@ -126,6 +126,18 @@ def parse(frame):
     elif d["mtyp"] == MT_SOA and len(f) >= 23:
         d.update(nmt_status=f[17], flags=f[18], svid=f[20], target=f[21], version=f[22])
     return d
+
+
+def cn_states_since_boot(frames):
+    """{CN node id: NMT state of its latest PRes} in captured ``frames`` (pcap records with
+    ``.data``), counted from the MN's first IdentRequest SoA among them (a new MN boot): how
+    a bench watches a boot without polling the console (which holds the MN firmware up)."""
+    last, booted = {}, False
+    for f in frames:
+        booted = booted or (f.data[14] == MT_SOA and f.data[20] == SV_IDENT)
+        if booted and f.data[14] == MT_PRES:
+            last[f.data[16]] = f.data[17]
+    return last
 
 
 def pack_setpoints(motors):

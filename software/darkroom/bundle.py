@@ -255,8 +255,12 @@ def samples_to_obs(samples):
     return Obs(a[:, 2].astype(int), a[:, 3].astype(int), a[:, 1].astype(int), a[:, 4]), a[:, 0]
 
 
+def object_rows(samples, oid):
+    """The rows (t, sensor, station, axis, angle) of object ``oid`` among tracker samples
+    (t, obj, sensor, station, axis, angle)."""
+    return [(t, s, k, a, ang) for t, o, s, k, a, ang in samples if o == oid]
+
+
 def object_obs(samples, oid):
-    """The rows of object ``oid`` among tracker samples (t, obj, sensor, station, axis, angle)
-    -> (Obs, times (K,)); K may be 0."""
-    rows = [(t, s, k, a, ang) for t, o, s, k, a, ang in samples if o == oid]
-    return samples_to_obs(rows)
+    """:func:`object_rows` -> (Obs, times (K,)); K may be 0."""
+    return samples_to_obs(object_rows(samples, oid))

@@ -563,13 +563,13 @@ def cmd_selfcal(args):
     from .calibration import get_model
     from .inputs import SensorMap, WordDecoder
     from .objects import save_objects
-    from .selfcal import self_calibrate_samples
+    from .selfcal import MIN_ANGLES, self_calibrate_samples
     hdr, t_us, words, _, objs, stations = _load_drec(args)
     samples = list(WordDecoder(SensorMap.from_objects(objs)).decode(t_us * 1e-6, words))
     out = []
     for o in objs:
         r = self_calibrate_samples(o, samples, stations, get_model(args.model), args.drec)
-        print(f"{o.id}: {int((r.n_angles >= 20).sum())}/{len(o)} sensors calibrated, rms {r.rms * 1e6:.0f} urad, "
+        print(f"{o.id}: {int((r.n_angles >= MIN_ANGLES).sum())}/{len(o)} sensors calibrated, rms {r.rms * 1e6:.0f} urad, "
               f"{r.outliers} outlier angles rejected; moved (mm): {np.round(r.moved * 1e3, 2).tolist()}")
         out.append(r.object)
     save_objects(out, args.out)

@@ -113,13 +113,14 @@ def _object_rows(source, samples, oid, window_s, what):
 # the server runs it in a worker process).
 
 def _prep_station_poses(source, samples, window_s, oid):
+    from software.darkroom.bundle import object_rows
     from software.darkroom.session import STILL_RAD, angle_spread
     stations = _need_stations(source)
     parts, used, moving = [], [], {}
     for o in source.objects:
         if oid is not None and o.id != oid:
             continue
-        rows = [(t, s, k, a, ang) for t, ob, s, k, a, ang in samples if ob == o.id]
+        rows = object_rows(samples, o.id)
         if len(rows) < MIN_SAMPLES:
             continue
         # at rest? the live session's test, on the interquartile range: the shared recording's

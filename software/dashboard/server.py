@@ -225,8 +225,9 @@ class Dashboard:
         return web.json_response({"ok": True, "started": True})
 
     async def _calib(self, request):
-        """Run a calibration fit (``{"fit": calib.FITS key, "window_s": s, "object": id}``) in a
-        worker thread; the result (or the error) is pushed to the page."""
+        """Run a calibration fit (``{"fit": calib.FITS key, "window_s": s, "object": id}``): its
+        input gathered in a thread, the fit in the worker process (_fit_pool); the result (or
+        the error) is pushed to the page."""
         from .calib import FITS, compute, prepare
         from .sources import HISTORY_S
         if self.source is None:

@@ -155,17 +155,12 @@ static int cmd_sdo(int argc, char **argv)
 		return SHELL_REPORTED;
 	}
 	struct mn_cn *c = mn_find(node);
-	if (!c || !c->in_iso) {
-		printf("error: CN %u is not in the cycle\n", node);
-		return SHELL_REPORTED;
-	}
-	if (c->step == CN_SDO) {      /* its result would be taken as a configuration step's */
-		printf("error: CN %u is being configured (boot): try again when it is OPERATIONAL\n",
-		       node);
-		return SHELL_REPORTED;
-	}
-	if (mn_sdo_start(c, write, index, sub, value, size)) {
-		printf("error: an SDO transfer to CN %u is already running\n", node);
+	int r = c ? mn_sdo_start(c, write, index, sub, value, size) : MN_SDO_OFFLINE;
+	if (r) {
+		printf(r == MN_SDO_OFFLINE ? "error: CN %u is not in the cycle\n" :
+		       r == MN_SDO_CONFIGURING ? "error: CN %u is being configured (boot): try "
+		       "again when it is OPERATIONAL\n" :
+		       "error: an SDO transfer to CN %u is already running\n", node);
 		return SHELL_REPORTED;
 	}
 	/* keep the cycle running while we wait; the client gives up by itself after SDO_WAIT_CYCLES */

@@ -36,6 +36,14 @@ static int seq_newer(uint32_t seq, uint32_t last)
 	return d != 0 && d < 0x80000000u;
 }
 
+static int known_node(const uint8_t *nodes, int nnodes, uint8_t id)
+{
+	for (int i = 0; i < nnodes; i++)
+		if (nodes[i] == id)
+			return 1;
+	return 0;
+}
+
 int host_parse(const uint8_t *d, int len, int have_last, uint32_t last_seq,
 	       const uint8_t *nodes, int nnodes, struct host_cmd *cmd)
 {
@@ -59,10 +67,7 @@ int host_parse(const uint8_t *d, int len, int have_last, uint32_t last_seq,
 		return HOST_REJ_WATCHDOG;
 	for (int k = 0; k < count; k++) {
 		const uint8_t *e = d + HOST_CMD_SIZE + k * HOST_ENTRY_SIZE;
-		int known = 0;
-		for (int i = 0; i < nnodes && !known; i++)
-			known = nodes[i] == e[HOST_ENTRY_NODE];
-		if (!known)
+		if (!known_node(nodes, nnodes, e[HOST_ENTRY_NODE]))
 			return HOST_REJ_NODE;
 		if (e[HOST_ENTRY_MOTOR] >= HOST_MOTORS)
 			return HOST_REJ_MOTOR;
@@ -94,10 +99,7 @@ int host_sdo_parse(const uint8_t *d, int len, const uint8_t *nodes, int nnodes,
 	uint8_t op = d[HOST_SDOQ_OP], w = d[HOST_SDOQ_WIDTH];
 	if (op > 1)
 		return HOST_SREJ_OP;
-	int known = 0;
-	for (int i = 0; i < nnodes && !known; i++)
-		known = nodes[i] == d[HOST_SDOQ_NODE];
-	if (!known)
+	if (!known_node(nodes, nnodes, d[HOST_SDOQ_NODE]))
 		return HOST_SREJ_NODE;
 	uint64_t v = get64(d + HOST_SDOQ_VALUE);
 	if (op == 1 ? (w != 1 && w != 2 && w != 4 && w != 8) || (w < 8 && v >> (8 * w))
@@ -182,6 +184,16 @@ static void copy_out(const uint8_t *src, int len)
 		dst[i / 4] = rd32(src + i);
 }
 
+/* One datagram out of the mailbox's TX buffer (the caller saw tx_busy clear). */
+static void send_datagram(const uint8_t *p, int n, uint32_t ip, uint16_t port)
+{
+	copy_out(p, n);
+	hostport_tx_ip_write(ip);
+	hostport_tx_port_write(port);
+	hostport_tx_length_write(n);
+	hostport_tx_start_write(1);
+}
+
 static int cn_ids(uint8_t *ids)
 {
 	for (int i = 0; i < mn.ncns; i++)
@@ -212,12 +224,9 @@ static void on_sdo(int len)
 	int status = -1;
 	if (s->state != SDO_FREE)
 		status = HOST_SDO_BUSY;             /* the PC's earlier request to it */
-	else if (!c->in_iso)
-		status = HOST_SDO_OFFLINE;
-	else if (c->step == CN_SDO)
-		status = HOST_SDO_BUSY;             /* its boot configuration owns the client */
-	else if (mn_sdo_start(c, q.op, q.index, q.sub, q.value, q.width))
-		status = HOST_SDO_BUSY;             /* the MN's own transfer, or the console's */
+	else if ((r = mn_sdo_start(c, q.op, q.index, q.sub, q.value, q.width)))
+		/* busy: its boot configuration, or the console's transfer */
+		status = r == MN_SDO_OFFLINE ? HOST_SDO_OFFLINE : HOST_SDO_BUSY;
 	if (status >= 0 && s->state != SDO_FREE) {
 		if (sdo_extra.state != SDO_FREE) {  /* one immediate answer waits already */
 			sdo_st.lost++;
@@ -284,11 +293,7 @@ static void sdo_send(void)
 	wr32(out + HOST_SDOR_ABORT, s->abort);
 	wr32(out + HOST_SDOR_VALUE, (uint32_t)s->value);
 	wr32(out + HOST_SDOR_VALUE + 4, (uint32_t)(s->value >> 32));
-	copy_out(out, HOST_SDOR_SIZE);
-	hostport_tx_ip_write(s->ip);
-	hostport_tx_port_write(s->port);
-	hostport_tx_length_write(HOST_SDOR_SIZE);
-	hostport_tx_start_write(1);
+	send_datagram(out, HOST_SDOR_SIZE, s->ip, s->port);
 	s->state = SDO_FREE;
 	sdo_st.answered++;
 }
@@ -422,11 +427,7 @@ static void feedback(void)
 		n = fb_header(part, parts, i - first);
 		for (int k = first; k < i; k++)
 			n += node_block(k, buf + n);
-		copy_out(buf, n);
-		hostport_tx_ip_write(host.peer_ip);
-		hostport_tx_port_write(host.peer_port);
-		hostport_tx_length_write(n);
-		hostport_tx_start_write(1);
+		send_datagram(buf, n, host.peer_ip, host.peer_port);
 		host.fb_sent++;
 	}
 }

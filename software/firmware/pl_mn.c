@@ -190,17 +190,28 @@ int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns, uint32_t response_
 
 int mn_sdo_busy(const struct mn_cn *c) { return c->sdo_cmd != 0; }
 
-int mn_sdo_start(struct mn_cn *c, int write, uint16_t index, uint8_t sub, uint64_t value,
-		 int size)
+/* The client's next transfer (its caller made sure none is running). */
+static void sdo_begin(struct mn_cn *c, int write, uint16_t index, uint8_t sub, uint64_t value,
+		      int size)
 {
-	if (c->sdo_cmd)
-		return -1;
 	c->sdo_cmd = write ? SDO_WRITE_BY_INDEX : SDO_READ_BY_INDEX;
 	c->sdo_index = index;
 	c->sdo_sub = sub;
 	c->sdo_value = value;
 	c->sdo_size = size;
 	c->sdo_wait = 0;
+}
+
+int mn_sdo_start(struct mn_cn *c, int write, uint16_t index, uint8_t sub, uint64_t value,
+		 int size)
+{
+	if (!c->in_iso)
+		return MN_SDO_OFFLINE;
+	if (c->step == CN_SDO)
+		return MN_SDO_CONFIGURING;
+	if (c->sdo_cmd)
+		return MN_SDO_RUNNING;
+	sdo_begin(c, write, index, sub, value, size);
 	return 0;
 }
 
@@ -410,7 +421,7 @@ static void plan_async(void)
 		if (c->step == CN_SDO && !c->sdo_cmd &&
 		    cdc_transfer(c->id, mn.cycle_us, c->cfg_k, &x))
 			/* boot step: its configuration, one transfer after the other */
-			mn_sdo_start(c, x.write, x.index, x.sub, x.value, x.size);
+			sdo_begin(c, x.write, x.index, x.sub, x.value, x.size);
 		if (async_for(c, &svid, &own))
 			sel = c;
 	}

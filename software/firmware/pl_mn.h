@@ -74,8 +74,12 @@ struct mn_cn *mn_find(uint8_t id);
 #define MN_INVITE_CYCLES 4
 const char *mn_step_name(int step);
 
-/* Starts an SDO transfer to a CN (the client runs in the async slots); the result lands in
- * cn->sdo_result (0 done, abort code, or 0xFFFFFFFF timeout) when sdo_state is back to idle. */
+/* Starts an SDO transfer to a CN for a caller outside the boot (console `pl sdo`, the host
+ * port's SDO gateway; the client runs in the async slots): 0, or why not (enum below). The
+ * result lands in cn->sdo_result (0 done, abort code, or 0xFFFFFFFF timeout) when
+ * mn_sdo_busy() is 0 again. A CN in its boot configuration is refused: that step owns the
+ * client (each result is taken as the configuration's next transfer). */
+enum { MN_SDO_RUNNING = -1, MN_SDO_OFFLINE = -2, MN_SDO_CONFIGURING = -3 };
 int mn_sdo_start(struct mn_cn *c, int write, uint16_t index, uint8_t sub, uint64_t value,
 		 int size);
 int mn_sdo_busy(const struct mn_cn *c);

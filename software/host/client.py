@@ -14,7 +14,7 @@ raised into the caller's loop.
 The same socket carries the SDO gateway (a CN's object dictionary via the MN's SDO client):
 
         mn.sdo_read(1, 0x1018, 1)                # -> int (VendorId)
-        mn.sdo_write(1, 0x1006, 0, 1000, width=4)
+        mn.sdo_write(1, 0x1020, 1, 2000, width=4)    # CFM_VerifyConfiguration ConfDate
 
 SDO results arrive among the feedback; whichever thread reads the socket routes them to the
 waiting call by ``tag`` (one reader at a time: ``recv`` in one thread and ``sdo_read`` in

@@ -33,7 +33,7 @@ def test_sdc_without_ethernet():
     ports = top_ports(v)
     assert ports == {"in": ["clk50", "lighthouse_sensors[*]", "x_mdio"],
                      "out": ["serial_tx", "x_mdio"]}
-    sdc = "\n".join(sdc_commands(False, ports["in"], ports["out"]))
+    sdc = "\n".join(sdc_commands([], ports["in"], ports["out"]))
     assert "rmii" not in sdc
     assert "set_clock_groups -asynchronous -group [get_clocks {clk50}] -group [get_clocks {sys_clk}]" in sdc
     assert "set_false_path -from [get_ports {lighthouse_sensors[*] x_mdio}]" in sdc
