@@ -1,5 +1,7 @@
 # Roboy SoC: every target installs what it needs first (scripts/setup.sh is idempotent).
 PY := .venv/bin/python
+# make test: test processes (pytest-xdist; tests/conftest.py says what runs together)
+TEST_JOBS ?= 2
 SETUP := bash scripts/setup.sh
 
 .PHONY: setup sim test bench build estimate clean
@@ -13,7 +15,7 @@ sim: setup
 	$(PY) -m soc demo
 
 test: setup
-	$(PY) -m pytest -q --durations=40 tests
+	$(PY) -m pytest -q --durations=40 -n $(TEST_JOBS) --dist loadgroup tests
 
 # Benchmarks print `BENCH <name> <value> <unit>` lines; a failing script does not stop the
 # others (the failures are listed at the end). `make test` runs each with --smoke

@@ -226,7 +226,8 @@ def run(args, build, work):
     with PlNet(build, work, 0) as net:
         log = open(os.path.join(work, "vsim.log"), "w")
         pcap = os.path.join(work, "capture.pcap")
-        proc = plnet.run(build, port=PORT, pcap=pcap, netns=net.ns, host_tap=TAP, stdout=log,
+        proc = plnet.run(build, port=PORT, pcap=pcap, netns=net.ns, host_tap=TAP,
+                         workdir=os.path.join(work, "run"), stdout=log,
                          stderr=subprocess.STDOUT, start_new_session=True)
         w0 = time.time()
         try:

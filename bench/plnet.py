@@ -50,7 +50,7 @@ from targets import plnet  # noqa: E402
 BUILD = os.path.join(ROOT, "build", "plnet-bench")
 PORT = 2480
 SMOKE_BUILD = os.path.join(ROOT, "build", "plnet-test")   # tests/powerlink/test_plnet.py
-SMOKE_PORT = int(os.environ.get("ROBOY_PLNET_TEST_PORT", "2460"))   # as test_plnet.py
+SMOKE_PORT = 2470          # not test_plnet.py's 2460: the two may run at the same time
 N = 5
 CYCLES = 40
 CMD_TIMEOUT_S = 180     # console replies: the simulated UART is cycle-accurate (115200 baud),
@@ -278,9 +278,11 @@ def main():
         bench_fail("plnet.build", f"{type(e).__name__}: {e}")
         return 1
     print(f"[bench] plnet build {time.time() - t0:.0f} s", file=sys.stderr)
-    log = open(os.path.join(build, "vsim.log"), "w")
-    p = plnet.run(build, port=PORT, stdout=log, stderr=subprocess.STDOUT)
-    pcap = os.path.join(build, "gateware", "capture.pcap")
+    work = os.path.join(build, "bench-run")   # private: the tests may run the same build
+    os.makedirs(work, exist_ok=True)
+    log = open(os.path.join(work, "vsim.log"), "w")
+    p = plnet.run(build, port=PORT, workdir=work, stdout=log, stderr=subprocess.STDOUT)
+    pcap = os.path.join(work, "capture.pcap")
     failed = False
     try:
         time.sleep(0.5)

@@ -115,7 +115,12 @@ def main():
         return 1
     extra = {"spi_buses": 0} if "spi_buses" in inspect.signature(sim.build).parameters else {}
     try:
-        sim.build(BUILD, ethernet=True, log=lambda *a: None, **extra)
+        if args.smoke and os.path.exists(os.path.join(BUILD, "gateware", "obj_dir", "Vsim")):
+            # the model as the tests left it: regenerating it could rewrite files under
+            # the tests' running nodes
+            print(f"[bench] --smoke: reusing {BUILD}", file=sys.stderr)
+        else:
+            sim.build(BUILD, ethernet=True, log=lambda *a: None, **extra)
     except Exception as e:             # noqa: BLE001 - reported, nothing to run
         bench_fail("powerlink.build", f"{type(e).__name__}: {e}")
         return 1

@@ -41,10 +41,10 @@ def free_port():
 
 
 # The `make sim` SoC (MyoControl 1 x 2 virtual boards, 8 lighthouse sensors) and the bare SoC;
-# the full one also with the fast path at -O2 instead of Verilator's -Os (the flag choice of
-# issue 14, measured in the same run: docs/simulation.md).
+# the full one also with the fast path at Verilator's own -Os instead of the project's -O2 (the
+# flag choice of issue 14, kept measured in the same run: docs/simulation.md).
 FULL = dict(spi_buses=1, boards_per_bus=2, sensors=8)
-CONFIGS = {"config=full": FULL, "config=full,opt_fast=-O2": dict(FULL, opt_fast="-O2"),
+CONFIGS = {"config=full": FULL, "config=full,opt_fast=-Os": dict(FULL, opt_fast="-Os"),
            "config=bare": dict(spi_buses=0, sensors=0)}
 
 
@@ -61,14 +61,17 @@ def boot_and_rate(out, tag, cycles):
     t0 = time.time()
     with SimConsole(out, port=free_port()):
         bench(f"sim.boot_to_prompt_s{tag}", f"{time.time() - t0:.2f}", "s")
-    p = sim.run(out, uart_port=free_port(), max_cycles=cycles, stdout=subprocess.PIPE,
-                stderr=subprocess.STDOUT, text=True)
+    runs = tempfile.TemporaryDirectory(prefix="bench-soc-")   # the build may be running elsewhere
+    p = sim.run(out, uart_port=free_port(), max_cycles=cycles, workdir=runs.name,
+                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         out_text, _ = p.communicate(timeout=1200)
     except subprocess.TimeoutExpired:
         p.kill()
         p.communicate()
         raise CaseFailed(f"{cycles} cycles did not finish in 1200 s")
+    finally:
+        runs.cleanup()
     m = re.search(r"\[simctl\] cycles=(\d+) wall_s=([\d.]+)", out_text)
     if not m:
         raise CaseFailed(f"no simctl line in the sim output: {out_text[-300:]!r}")

@@ -9,6 +9,8 @@ from pathlib import Path
 
 from amaranth.hdl import Signal
 
+from sim.buildlock import build_lock
+
 __all__ = ["ROOT", "verilate", "power_on_reset"]
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -22,6 +24,11 @@ def verilate(kind, top, v, cpp, log=None):
     exe = d / "obj_dir" / f"V{top}"
     if exe.exists():
         return exe
+    with build_lock(d):
+        return exe if exe.exists() else _compile(d, exe, top, v, cpp, log)
+
+
+def _compile(d, exe, top, v, cpp, log):
     if log:
         log(f"verilator: building {d}")
     d.mkdir(parents=True, exist_ok=True)

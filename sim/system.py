@@ -142,7 +142,9 @@ def run_system(out, scene_path, duration=None, sensors=None, boards=2, results=N
     log(f"[demo] light of {scene.path}: {duration:.2f} s, {len(scene.obj)} sensors on "
         f"'{scene.obj.id}', stations {', '.join('AB'[s.mode] for s in scene.vlh.stations)}")
     sched, _ = generate(scene.vlh, duration, clk_hz=SYS_CLK_HZ)
-    sched.save(os.path.join(sim.gateware_dir(out), SCHEDULE))
+    run_dir = os.path.join(results, "run")     # private: the build may be running elsewhere
+    os.makedirs(run_dir, exist_ok=True)
+    sched.save(os.path.join(run_dir, SCHEDULE))
 
     session = LiveSession(scene.obj)
     lock, stop = threading.Lock(), threading.Event()
@@ -150,7 +152,7 @@ def run_system(out, scene_path, duration=None, sensors=None, boards=2, results=N
     logf = open(os.path.join(results, "vsim.log"), "w")
     proc = sim.run(out, uart_port=port, lh={"lh_schedule": SCHEDULE, "lh_loop": interactive,
                                             "esp_port": esp_port, "ootx_port": ootx_port},
-                   stdout=logf, stderr=subprocess.STDOUT)
+                   workdir=run_dir, stdout=logf, stderr=subprocess.STDOUT)
     con = _Console(port, interactive)
     con.start()
     reader = threading.Thread(target=_ootx_reader, args=(ootx_port, session, lock, stop), daemon=True)

@@ -1,7 +1,10 @@
 """Scripted access to a simulated SoC's console over TCP, through pyserial's ``socket://``
 URL handler - the same transport ``litex_term socket://127.0.0.1:PORT`` uses."""
+import os
 import re
+import shutil
 import subprocess
+import tempfile
 import time
 
 import serial
@@ -89,7 +92,11 @@ class SimConsole(Console):
     """Start the Verilator model of a build folder and attach to its console."""
 
     def __init__(self, out_dir, port=2345, max_cycles=0, timeout=30.0):
-        self.proc = sim.run(out_dir, uart_port=port, max_cycles=max_cycles,
+        # a private run folder: other consoles of the same build may start at the same time
+        runs = os.path.join(out_dir, "runs")
+        os.makedirs(runs, exist_ok=True)
+        self.workdir = tempfile.mkdtemp(prefix="console-", dir=runs)
+        self.proc = sim.run(out_dir, uart_port=port, max_cycles=max_cycles, workdir=self.workdir,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
         try:
             super().__init__(f"socket://127.0.0.1:{port}", timeout=timeout)
@@ -111,6 +118,7 @@ class SimConsole(Console):
         if hasattr(self, "port"):
             super().close()
         self.stop()
+        shutil.rmtree(self.workdir, ignore_errors=True)   # symlinks and a config only
 
     def __enter__(self):
         return self

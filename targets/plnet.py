@@ -41,7 +41,8 @@ from soc.base import SYS_CLK_HZ, RoboySoC, add_firmware
 from soc.hostport import SIM_PC_IP, add_host_port
 from soc.powerlink import MN_SLOTS, RMII_LINK, add_cn, add_mn, add_node_strap
 from soc.quiet import build_log
-from targets.sim import SIM_MODULES, add_virtual_myocontrol, compile_model
+from sim.buildlock import locked_build
+from targets.sim import SIM_MODULES, add_virtual_myocontrol, compile_model, run_folder
 
 __all__ = ["build", "run", "MAX_CNS", "HUB_DELAY"]
 
@@ -180,6 +181,7 @@ def _build_cn(out_dir, assist, log, verbose):
     return sources, inits
 
 
+@locked_build
 def build(out_dir, n_cns=5, assist=True, port=2400, max_cycles=0, log=print, verbose=False,
           trace=False):
     """Generate the CN and MN SoCs, compile their firmware and the one Verilator model.
@@ -219,11 +221,12 @@ def build(out_dir, n_cns=5, assist=True, port=2400, max_cycles=0, log=print, ver
 
 
 def run(out_dir, port=2400, max_cycles=0, pcap="capture.pcap", netns=None, host_tap=None,
-        host_ip=SIM_PC_IP, **popen):
+        host_ip=SIM_PC_IP, workdir=None, **popen):
     """Start the model of a previous build (no network device is used: everything is inside
     the model; consoles on 127.0.0.1:port (MN) and port+k (CN k)). Returns the Popen.
     ``netns``: run it in that network namespace (ip netns exec); ``host_tap``: the MN's host
-    port on that TAP (address ``host_ip``), which needs ``netns``."""
+    port on that TAP (address ``host_ip``), which needs ``netns``; ``workdir``: run in that
+    private folder (targets/sim.py run_folder; a relative ``pcap`` is written there)."""
     if host_tap and not netns:
         raise ValueError("plnet.run: host_tap needs netns (TAPs only inside a namespace)")
     out_dir = os.path.abspath(out_dir)
@@ -233,7 +236,7 @@ def run(out_dir, port=2400, max_cycles=0, pcap="capture.pcap", netns=None, host_
         raise FileNotFoundError(f"no plnet model at {vsim}: build it first")
     with open(os.path.join(out_dir, "roboy_build.json")) as f:
         n_cns = json.load(f)["n_cns"]
-    with open(os.path.join(gw, "sim_config.js"), "w") as f:
-        f.write(_sim_config(n_cns, port, max_cycles, pcap, host_tap, host_ip).get_json())
+    cwd = run_folder(gw, workdir, _sim_config(n_cns, port, max_cycles, pcap, host_tap,
+                                              host_ip).get_json())
     cmd = (["ip", "netns", "exec", netns] if netns else []) + [vsim]
-    return subprocess.Popen(cmd, cwd=gw, **popen)
+    return subprocess.Popen(cmd, cwd=cwd, **popen)

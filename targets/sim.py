@@ -30,6 +30,7 @@ from liteeth.phy.model import LiteEthPHYModel
 import soc  # noqa: F401  (PATH setup)
 from soc.base import REPO
 from soc.quiet import build_log
+from sim.buildlock import locked_build
 from soc.base import ETH_RX_SLOTS, REPO, SYS_CLK_HZ, RoboySoC, add_firmware, finish_build
 
 __all__ = ["SimRoboySoC", "build", "run", "gateware_dir"]
@@ -184,8 +185,9 @@ VERIL_CPP = os.path.join(REPO, "sim", "verilator", "veril.cpp")
 
 
 # C++ optimisation of the model's fast path: Verilator's verilated.mk puts OPT_FAST (-Os) last
-# on the compile line, so it overrides LiteX's -O3 (docs/simulation.md measures -Os vs -O2).
-OPT_FAST = "-Os"
+# on the compile line, so it overrides LiteX's -O3. -O2: 23 % more cycles/s than -Os for 6 %
+# more compile time in the same `make bench` run (docs/simulation.md).
+OPT_FAST = "-O2"
 
 
 def _make_overrides(trace, opt_fast=None):
@@ -222,16 +224,22 @@ def compile_model(gw, log, tag, duration, sub_builds=(), trace=False, opt_fast=N
         f.write(digest)
 
 
-def write_lighthouse_scene(out_dir, sensors, duration_s=0.5):
-    """The virtual lighthouse pair's light for ``sensors`` sensors (sim/lighthouse/vlh.py demo
-    scene: two stations, a slowly turning object), played in a loop by lhplayer."""
+def lighthouse_scene(sensors, duration_s=0.5):
+    """(schedule, truth): the virtual lighthouse pair's light for ``sensors`` sensors
+    (sim/lighthouse/vlh.py demo scene: two stations, a slowly turning object); deterministic."""
     from sim.lighthouse.vlh import demo_scene, generate
-    schedule, truth = generate(demo_scene(sensors), duration_s, clk_hz=SYS_CLK_HZ)
+    return generate(demo_scene(sensors), duration_s, clk_hz=SYS_CLK_HZ)
+
+
+def write_lighthouse_scene(out_dir, sensors, duration_s=0.5):
+    """lighthouse_scene() written into the build, where lhplayer plays it in a loop."""
+    schedule, truth = lighthouse_scene(sensors, duration_s)
     os.makedirs(gateware_dir(out_dir), exist_ok=True)
     schedule.save(os.path.join(gateware_dir(out_dir), LH_SCHEDULE))
     return schedule, truth
 
 
+@locked_build
 def build(out_dir, uart_port=2345, max_cycles=0, log=print, opt_level="O3", verbose=False,
           ethernet=False, spi_buses=1, boards_per_bus=2, sensors=0, trace=False, opt_fast=None):
     """Generate the SoC, compile BIOS + firmware, and (if sources changed) the Verilator model
@@ -271,20 +279,30 @@ def build(out_dir, uart_port=2345, max_cycles=0, log=print, opt_level="O3", verb
     return soc
 
 
-def write_config(out_dir, uart_port=2345, max_cycles=0, tap=TAP, tap_ip=TAP_IP, **lh):
-    """Rewrite sim_config.js (port, cycle limit, TAP, the lighthouse modules' ``lh`` options of
-    _sim_config) of an existing build without rebuilding."""
-    feat = _features(out_dir)
-    cfg = _sim_config(uart_port, max_cycles, tap=tap if feat.get("ethernet") else None,
-                      tap_ip=tap_ip, sensors=feat.get("sensors", 0), **lh)
-    with open(os.path.join(gateware_dir(out_dir), "sim_config.js"), "w") as f:
-        f.write(cfg.get_json())
+def run_folder(gw, workdir, config_json):
+    """The folder a model runs in, with ``config_json`` as its sim_config.js: the gateware
+    folder ``gw`` itself (``workdir`` None) or ``workdir``, a private view of it (a symlink per
+    entry, its own sim_config.js). Why: Vsim reads sim_config.js and the memories' .init files
+    from its working directory and writes its outputs (captures, VCDs) there, so two runs of one
+    build at the same time (the two processes of `make test`, a bench beside it) each need
+    their own."""
+    if workdir is not None:
+        os.makedirs(workdir, exist_ok=True)
+        for n in os.listdir(gw):
+            if n != "sim_config.js" and not os.path.lexists(os.path.join(workdir, n)):
+                os.symlink(os.path.join(gw, n), os.path.join(workdir, n))
+    folder = gw if workdir is None else workdir
+    with open(os.path.join(folder, "sim_config.js"), "w") as f:
+        f.write(config_json)
+    return folder
 
 
-def run(out_dir, uart_port=2345, max_cycles=0, tap=TAP, tap_ip=TAP_IP, lh=None, **popen):
+def run(out_dir, uart_port=2345, max_cycles=0, tap=TAP, tap_ip=TAP_IP, lh=None, workdir=None,
+        **popen):
     """Start obj_dir/Vsim of a previous build; returns the Popen (caller owns it). ``lh``:
-    lighthouse options of _sim_config (lh_schedule path relative to the gateware folder or
-    absolute, lh_loop, esp_port, ootx_port).
+    lighthouse options of _sim_config (lh_schedule path relative to the run's folder or
+    absolute, lh_loop, esp_port, ootx_port); ``workdir``: run in that private folder (see
+    run_folder) instead of the gateware folder.
 
     A build with Ethernet opens TAP ``tap`` with address ``tap_ip``: call this only inside a
     network namespace of the caller's own (e.g. ``ip netns exec NS``, or the process's
@@ -293,5 +311,7 @@ def run(out_dir, uart_port=2345, max_cycles=0, tap=TAP, tap_ip=TAP_IP, lh=None, 
     vsim = os.path.join(gw, "obj_dir", "Vsim")
     if not os.path.exists(vsim):
         raise FileNotFoundError(f"no Verilator model at {vsim}: run `python -m soc sim` first")
-    write_config(out_dir, uart_port, max_cycles, tap, tap_ip, **(lh or {}))
-    return subprocess.Popen([vsim], cwd=gw, **popen)
+    feat = _features(out_dir)
+    cfg = _sim_config(uart_port, max_cycles, tap=tap if feat.get("ethernet") else None,
+                      tap_ip=tap_ip, sensors=feat.get("sensors", 0), **(lh or {}))
+    return subprocess.Popen([vsim], cwd=run_folder(gw, workdir, cfg.get_json()), **popen)

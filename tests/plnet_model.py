@@ -3,6 +3,7 @@
 found up to date) once per pytest session, never compiled twice."""
 import os
 
+from sim.buildlock import once_per_run
 from soc.base import REPO
 
 BUILD = os.path.join(REPO, "build", "plnet-test")
@@ -15,6 +16,6 @@ def build(port=2460):
     default console port only (each run writes its own sim_config.js)."""
     if not _built:
         from targets import plnet
-        plnet.build(BUILD, n_cns=N, port=port)
+        once_per_run(BUILD, lambda: plnet.build(BUILD, n_cns=N, port=port))
         _built.append(BUILD)
     return BUILD

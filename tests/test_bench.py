@@ -12,6 +12,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 BENCHES = sorted(p.name for p in (ROOT / "bench").glob("*.py"))
 NEEDS_ROOT = {"hostport.py"}       # makes its own network namespace (and TAP) for the MN sim
+REUSES = {"system.py": "sim_build", "soc.py": "sim_build", "powerlink.py": "pl_build",
+          "plnet.py": "plnet_build", "hostport.py": "plnet_build"}   # tests/conftest.py
 LINE = re.compile(r"^BENCH (\S+) (-?\d+(\.\d+)?([eE][-+]?\d+)?|nan|inf) (\S+)$")
 
 
@@ -34,9 +36,11 @@ def test_help(script):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("script", BENCHES)
-def test_smoke(script):
+def test_smoke(script, request):
     if script in NEEDS_ROOT and os.geteuid() != 0:
         pytest.skip(f"bench/{script} needs root (network namespace)")
+    if script in REUSES:       # built by the run's fixture first: the smoke reuses it as it is
+        request.getfixturevalue(REUSES[script])
     r = run(script, "--smoke", timeout=1800)
     assert "Traceback" not in r.stderr, r.stderr[-3000:]
     assert r.returncode == 0, f"exit {r.returncode}:\n{r.stderr[-3000:]}"

@@ -107,12 +107,7 @@ class Node:
         self.proc = None
         self.con = None
         gw = sim.gateware_dir(net.build)
-        os.makedirs(self.dir, exist_ok=True)
-        for n in os.listdir(gw):
-            if n != "sim_config.js" and not os.path.exists(os.path.join(self.dir, n)):
-                os.symlink(os.path.join(gw, n), os.path.join(self.dir, n))
-        with open(os.path.join(self.dir, "sim_config.js"), "w") as f:
-            f.write(sim._sim_config(port, 0, tap, ip).get_json())
+        sim.run_folder(gw, self.dir, sim._sim_config(port, 0, tap, ip).get_json())
 
     def start(self, timeout=60.0):
         log = open(os.path.join(self.dir, "vsim.log"), "ab")

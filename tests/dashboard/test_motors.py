@@ -5,12 +5,12 @@ from selenium.webdriver.common.by import By
 
 from software.dashboard.motors import MotorConsole
 from software.dashboard.sources import SimSource
-from tests.soc.conftest import free_port, sim_build  # noqa: F401  (the shared model fixture)
+from tests.soc.conftest import free_port
 
 from .conftest import wait_js
 
 
-def test_step_response_in_the_page(browser, serve, sim_build, tmp_path):  # noqa: F811
+def test_step_response_in_the_page(browser, serve, sim_build, tmp_path):
     from soc.console import SimConsole
     with SimConsole(sim_build, port=free_port()) as con:
         dash = serve(SimSource(), MotorConsole(con, poll_s=1.0))

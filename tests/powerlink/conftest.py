@@ -47,24 +47,14 @@ def cn_line(mn, cn):
     return cn_lines(mn).get(cn, {})
 
 
-@pytest.fixture(scope="session")
-def pl_build():
-    if os.geteuid() != 0:
-        pytest.skip("POWERLINK tests need root (network namespace, TAP devices)")
-    import inspect
-    from targets import sim
-    # MyoControl is not wired to POWERLINK yet: build without its buses (smaller, faster)
-    extra = {"spi_buses": 0} if "spi_buses" in inspect.signature(sim.build).parameters else {}
-    sim.build(BUILD, ethernet=True, **extra)
-    return BUILD
-
-
 @pytest.fixture(scope="module")
-def plnet(pl_build):
-    """Namespace + 3 nodes (node0 = MN machine, node1/node2 = CN 1/2), capture running."""
+def plnet(pl_build, request):
+    """Namespace + 3 nodes (node0 = MN machine, node1/node2 = CN 1/2), capture running; a
+    work folder per test module (modules may run at the same time in `make test`)."""
     from sim.powerlink.netns import PlNet
-    with PlNet(pl_build, WORK, 3) as net:
-        net.start_capture(os.path.join(WORK, "capture.pcap"))
+    work = os.path.join(WORK, request.module.__name__.rsplit(".", 1)[-1])
+    with PlNet(pl_build, work, 3) as net:
+        net.start_capture(os.path.join(work, "capture.pcap"))
         for n in net.nodes:
             n.start()
         yield net

@@ -50,8 +50,10 @@ def net():
     from targets import plnet
     assert plnet.HUB_DELAY == HUB_DELAY
     plnet_model.build(PORT)         # shared with tests/host/test_mnport.py: one compile
-    log = open(os.path.join(BUILD, "vsim.log"), "w")
-    proc = plnet.run(BUILD, port=PORT, stdout=log, stderr=subprocess.STDOUT)
+    work = BUILD + "-plnet"         # a private run folder: test_mnport may run the model too
+    os.makedirs(work, exist_ok=True)
+    log = open(os.path.join(work, "vsim.log"), "w")
+    proc = plnet.run(BUILD, port=PORT, workdir=work, stdout=log, stderr=subprocess.STDOUT)
     try:
         time.sleep(0.5)
         mn = _Console(f"socket://127.0.0.1:{PORT}", timeout=60)
@@ -61,7 +63,7 @@ def net():
         mn.wait_prompt(60)
         cns = {k: _Console(f"socket://127.0.0.1:{PORT + k}", timeout=60)
                for k in range(1, N + 1)}
-        yield mn, cns, os.path.join(BUILD, "gateware", "capture.pcap")
+        yield mn, cns, os.path.join(work, "capture.pcap")
     finally:
         proc.kill()
         proc.wait()

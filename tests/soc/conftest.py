@@ -1,4 +1,4 @@
-"""Fixtures: one Verilator build of the sim SoC shared by the tests (cached in build/)."""
+"""Fixtures of the sim SoC's tests; the model itself is tests/conftest.py `sim_build`."""
 import os
 import socket
 
@@ -14,13 +14,6 @@ def free_port():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-@pytest.fixture(scope="session")
-def sim_build():
-    from targets import sim
-    sim.build(SIM_OUT, spi_buses=1, boards_per_bus=BOARDS, sensors=SENSORS)
-    return SIM_OUT
 
 
 @pytest.fixture

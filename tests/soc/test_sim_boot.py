@@ -46,12 +46,13 @@ def test_regs_reads_live_hardware(console):
     assert "no register starts with 'nothing'" in console.command("regs nothing")
 
 
-def test_litex_term_session(sim_build):
+def test_litex_term_session(sim_build, tmp_path):
     from targets import sim
     term = shutil.which("litex_term")
     assert term, "litex_term missing from the venv"
     port = free_port()
-    proc = sim.run(sim_build, uart_port=port, stdout=open(os.devnull, "w"))
+    proc = sim.run(sim_build, uart_port=port, workdir=tmp_path / "run",
+                   stdout=open(os.devnull, "w"))
     try:
         time.sleep(0.5)
         child = pexpect.spawn(term, [f"socket://127.0.0.1:{port}"], timeout=20)

@@ -12,8 +12,8 @@ HIT = re.compile(r"^(\d+) sensor\s+(\d+) ([AB]) axis (\d) (valid  |INVALID)\s+(\
 
 
 def test_hits_match_the_virtual_scene(console, sim_build):
-    from targets.sim import write_lighthouse_scene
-    _, truth = write_lighthouse_scene(sim_build, SENSORS)          # the same deterministic scene
+    from targets.sim import lighthouse_scene
+    _, truth = lighthouse_scene(SENSORS)          # the same deterministic scene the build plays
     expected = {}
     for h in truth["hits"]:
         expected.setdefault((h["sensor"], h["station"], h["axis"]), []).append(h["angle"])
