@@ -12,7 +12,8 @@ board needs on top, from the build's pin plan:
   resynchronises (see :func:`sdc_commands` for why each is what it is).
 
 Clock structure of the SoC (targets/de10nano.py): clk50 (board oscillator) -> PLL -> sys
-(50 MHz).  LiteEth's ``eth``, ``eth_rx`` and ``eth_tx`` domains are sys by assignment
+(50 MHz) and, with an RMII PHY, ``rmii_rx``: sys phase-shifted to the centre of the RX data's
+valid window, which clocks only the RX capture registers (soc/rmii_capture.py, rx_capture).  LiteEth's ``eth``, ``eth_rx`` and ``eth_tx`` domains are sys by assignment
 (``assign eth_clk = sys_clk``), so MAC <-> SoC paths are synchronous and stay timed; LiteX's
 own constraints declared them as separate clocks with a false path in one direction only,
 which timed eth -> sys against a clock that does not exist.  Those are removed
@@ -26,7 +27,8 @@ import math
 import re
 from dataclasses import dataclass
 
-__all__ = ["RmiiTiming", "DP83848", "RMII_CLOCKS", "qsf_commands", "sdc_commands", "rmii_budget",
+__all__ = ["RmiiTiming", "DP83848", "RMII_CLOCKS", "RX_CAPTURE", "RX_CAPTURE_CLOCK", "qsf_commands",
+           "sdc_commands", "rmii_budget", "rx_capture",
            "drop_litex_eth_clocks", "top_ports", "FAMILY", "PULL_UP"]
 
 FAMILY = "Cyclone V"
@@ -118,9 +120,46 @@ def rmii_budget(t=DP83848, period=SYS_PERIOD_NS):
             "tx_hold": round(tx_hold, 3)}
 
 
-def qsf_commands():
-    """Extra .qsf lines (the MISO pull-ups come with the pin resources)."""
-    return [f'set_global_assignment -name FAMILY "{FAMILY}"']
+def rx_capture(t=DP83848, capture_ns=None, period=SYS_PERIOD_NS):
+    """Where the RX capture clock samples RXD/CRS_DV: ``capture_ns`` after sys rising (None:
+    the centre of the data's valid window, see rmii_budget; no sys edge is near it). Returns
+    ``capture_ns``, ``phase_deg`` (the PLL output's phase), ``multicycle`` (the setup
+    multicycle from the virtual PHY clock to the capture clock: which capture edge after the
+    PHY's launch is the one inside the window) and the margins ``setup`` / ``hold`` at that
+    edge (FPGA delays excluded: the fitter's report adds those). Raises ValueError if the data
+    is never stable or no capture edge is inside the window."""
+    ref = period / 2
+    valid_from = ref + t.clk_fwd_max + t.input_delay_max
+    valid_to = ref + period + t.clk_fwd_min + t.input_delay_min
+    if valid_to <= valid_from:
+        raise ValueError(f"RMII RX data is never stable with {t}: the window is "
+                         f"{valid_to - valid_from:.3f} ns")
+    if capture_ns is None:
+        capture_ns = ((valid_from + valid_to) / 2) % period
+    edge = capture_ns + period * math.ceil((valid_from - capture_ns) / period)  # first in window
+    if edge > valid_to:
+        raise ValueError(f"RMII RX: no capture edge at {capture_ns} ns (+k x {period}) inside "
+                         f"the valid window {valid_from:.3f}..{valid_to:.3f} ns of {t}")
+    first = capture_ns + period * math.floor((ref - capture_ns) / period + 1)  # after launch
+    return {"capture_ns": round(capture_ns, 3), "phase_deg": round(capture_ns / period * 360, 1),
+            "multicycle": round((edge - first) / period) + 1,
+            "setup": round(edge - valid_from, 3), "hold": round(valid_to - edge, 3)}
+
+
+# The board's RX capture point (targets/de10nano.py's PLL output ``rmii_rx``), from the figures.
+RX_CAPTURE = rx_capture(DP83848)
+RX_CAPTURE_CLOCK = "rmii_rx_clk"      # its net name, as derive_pll_clocks -use_net_name names it
+
+
+def qsf_commands(rmii=()):
+    """Extra .qsf lines (the MISO pull-ups come with the pin resources): the family, and for
+    each RMII PHY (port prefix) its RX capture registers in the I/O cells, so that the pin ->
+    register delay is the I/O cell's and the same on every build."""
+    lines = [f'set_global_assignment -name FAMILY "{FAMILY}"']
+    for prefix in rmii:
+        lines += [f"set_instance_assignment -name FAST_INPUT_REGISTER ON -to {p}"
+                  for p in rmii_in(prefix)]
+    return lines
 
 
 def top_ports(verilog):
@@ -153,6 +192,7 @@ def sdc_commands(rmii, inputs, outputs, timing=DP83848):
     cores (MyoControl's SCK divider and select hold), not by a path delay.  MDC/MDIO are a
     2.5 MHz software-timed bus and rst_n is static."""
     t = timing
+    cap = rx_capture(t, RX_CAPTURE["capture_ns"]) if rmii else None   # the board's PLL phase
     for prefix in rmii:
         if prefix not in RMII_CLOCKS:
             raise ValueError(f"sdc_commands: unknown RMII PHY {prefix!r} "
@@ -173,8 +213,10 @@ def sdc_commands(rmii, inputs, outputs, timing=DP83848):
         timed |= set(rmii_in(prefix) + rmii_out(prefix) + (f"{prefix}_ref_clk",))
     # sys_clk: the PLL output as derive_pll_clocks -use_net_name names it (LiteX's convention,
     # its own false paths use the name; not checked against Quartus here).  The forwarded
-    # clocks are sys (inverted, delayed): one group with it.
-    sync = " ".join(["sys_clk"] + [RMII_CLOCKS[p] for p in rmii])
+    # clocks are sys (inverted, delayed) and the RX capture clock is sys phase-shifted: one
+    # group with it.
+    sync = " ".join(["sys_clk"] + ([RX_CAPTURE_CLOCK] if rmii else [])
+                    + [RMII_CLOCKS[p] for p in rmii])
     sdc += ["derive_clock_uncertainty",
             "# The PLL's reset retiming chain (sys -> clk50 registers -> PLL areset) is the only "
             "crossing, designed as asynchronous.",
@@ -187,6 +229,11 @@ def sdc_commands(rmii, inputs, outputs, timing=DP83848):
             f"set_input_delay -clock {clk} -min {t.input_delay_min:.3f} {din}",
             f"set_output_delay -clock {clk} -max {t.output_delay_max:.3f} {dout}",
             f"set_output_delay -clock {clk} -min {t.output_delay_min:.3f} {dout}",
+            # RX is captured by the PLL's phase-shifted clock at the window's centre
+            # (rx_capture): the intended edge is the multicycle-th after the PHY's launch; the
+            # hold check then lands on the edge before it, which must not see the new data.
+            f"set_multicycle_path -setup -end {cap['multicycle']} -from [get_clocks {{{clk}}}] "
+            f"-to [get_clocks {{{RX_CAPTURE_CLOCK}}}]",
         ]
     async_in = [p for p in inputs if p not in timed and p != "clk50"]
     async_out = [p for p in outputs if p not in timed]

@@ -26,7 +26,8 @@ from cores.myocontrol import regmap as myo_regmap
 from soc.hostport import add_host_port
 from soc.powerlink import add_cn, add_mn, add_node_strap
 from soc.quiet import build_log
-from soc.quartus import drop_litex_eth_clocks, qsf_commands, sdc_commands, top_ports
+from soc.quartus import RX_CAPTURE, drop_litex_eth_clocks, qsf_commands, sdc_commands, top_ports
+from soc.rmii_capture import CAPTURE_DOMAIN, capture_rx
 from soc.base import BOARD_ROM_SIZE, SYS_CLK_HZ, RoboySoC, add_firmware, finish_build
 from targets.de10nano_platform import Platform
 
@@ -36,16 +37,21 @@ BUILD_NAME = "terasic_de10nano"
 
 
 class _CRG(LiteXModule):
-    """50 MHz board clock -> PLL -> sys (50 MHz).  The PLL's lock holds sys in reset, so the
+    """50 MHz board clock -> PLL -> sys (50 MHz) and, with an RMII PHY, sys phase-shifted to
+    the RX capture point (soc/rmii_capture.py).  The PLL's lock holds sys in reset, so the
     cores start from a clean reset after configuration."""
 
-    def __init__(self, platform):
+    def __init__(self, platform, rmii=False):
         self.rst = Signal()
         self.cd_sys = ClockDomain()
         self.pll = pll = CycloneVPLL(speedgrade="-I7")
         self.comb += pll.reset.eq(self.rst)
         pll.register_clkin(platform.request("clk50"), 50e6)
         pll.create_clkout(self.cd_sys, SYS_CLK_HZ)
+        if rmii:
+            self.cd_rmii_rx = ClockDomain(CAPTURE_DOMAIN)
+            pll.create_clkout(self.cd_rmii_rx, SYS_CLK_HZ, phase=RX_CAPTURE["phase_deg"],
+                              with_reset=False)
 
 
 POWERLINK_ROLES = ("cn", "mn")
@@ -73,7 +79,7 @@ class DE10NanoRoboySoC(RoboySoC):
         platform = Platform()
         platform.add_pin_plan(plan)
         self.pin_plan = plan
-        self.crg = _CRG(platform)
+        self.crg = _CRG(platform, rmii="eth_ref_clk" in plan.assign)
         RoboySoC.__init__(self, platform, out_dir, ident="Roboy SoC on DE10-Nano",
                           uart_name="serial", uart_baudrate=uart_baudrate,
                           rom_size=BOARD_ROM_SIZE)
@@ -98,7 +104,7 @@ class DE10NanoRoboySoC(RoboySoC):
         if "eth_ref_clk" in plan.assign:
             # External RMII PHY (e.g. DP83848) on GPIO_1: the FPGA drives its 50 MHz reference
             # clock from sys, so PHY and MAC share one clock.
-            pads = platform.request("rmii_eth")
+            pads = capture_rx(self, platform.request("rmii_eth"))
             if powerlink == "cn":
                 add_node_strap(self, Cat(*[platform.request("user_sw", i) for i in range(4)]))
                 add_cn(self, pads, myo, clock_pads=pads)
@@ -111,7 +117,7 @@ class DE10NanoRoboySoC(RoboySoC):
             # The second PHY on GPIO_1[10..19]: its reference clock is sys as well (the "eth"
             # domain, forwarded by its own DDIO output), so the host port's MAC and UDP/IP
             # stack are synchronous to the SoC like the POWERLINK one.
-            pads = platform.request("rmii_hosteth")
+            pads = capture_rx(self, platform.request("rmii_hosteth"))
             phy = LiteEthPHYRMII(clock_pads=pads, pads=pads, refclk_cd="eth")
             add_host_port(self, phy)
             drop_litex_eth_clocks(platform, phy)
@@ -143,7 +149,7 @@ def _add_constraints(gw, plan):
     with open(os.path.join(gw, f"{BUILD_NAME}.v")) as f:
         ports = top_ports(f.read())
     with open(os.path.join(gw, f"{BUILD_NAME}.qsf"), "a") as f:
-        f.write("\n" + "\n".join(qsf_commands()) + "\n")
+        f.write("\n" + "\n".join(qsf_commands(_rmii_ports(plan))) + "\n")
     with open(os.path.join(gw, f"{BUILD_NAME}.sdc"), "a") as f:
         f.write("\n" + "\n".join(sdc_commands(_rmii_ports(plan), ports["in"], ports["out"]))
                 + "\n")

@@ -2,7 +2,8 @@
 build without Ethernet."""
 import pytest
 
-from soc.quartus import DP83848, RmiiTiming, rmii_budget, sdc_commands, top_ports
+from soc.quartus import (DP83848, RX_CAPTURE, RmiiTiming, qsf_commands, rmii_budget, rx_capture,
+                         sdc_commands, top_ports)
 
 
 def test_rmii_timing_rejects_bad_figures():
@@ -25,6 +26,28 @@ def test_rmii_budget_of_the_dp83848_figures():
     assert rmii_budget(fast)["rx_window"] == pytest.approx(-5.9)
     # ...and with 2 ns max (stable 18..34.1 ns) the edge at 20 ns has 2 ns setup margin
     assert rmii_budget(RmiiTiming(0, 2, 4, 2, 0.1, 1, 2, 5))["rx_window"] == pytest.approx(2.0)
+
+
+def test_rx_captured_at_the_window_centre():
+    """The board's RX capture clock (a PLL output) samples at the centre of the window no sys
+    edge is in: 30..34.1 ns after the launching sys edge -> 32.05 ns = 12.05 ns after a sys
+    rising edge, +-2.05 ns, the second capture edge after the PHY's clock edge at 10 ns."""
+    assert RX_CAPTURE == rx_capture(DP83848) == {"capture_ns": 12.05, "phase_deg": 216.9,
+                                                 "multicycle": 2, "setup": 2.05, "hold": 2.05}
+    # a faster PHY (tco 2..8 ns) at the board's fixed point: 8.05 ns setup, the same hold
+    fast = RmiiTiming(2, 8, 4, 2, 0.1, 1, 2, 5)
+    assert rx_capture(fast, 12.05) == {"capture_ns": 12.05, "phase_deg": 216.9,
+                                       "multicycle": 2, "setup": 8.05, "hold": 2.05}
+    # tco 0..2 ns: stable 18..32.1 ns, centre 25.05 = the first capture edge after the launch
+    assert rx_capture(RmiiTiming(0, 2, 4, 2, 0.1, 1, 2, 5))["multicycle"] == 1
+    with pytest.raises(ValueError, match=r"no capture edge at 0.0 ns .* window 30.000..34.100"):
+        rx_capture(DP83848, 0.0)                  # = sampling on sys rising: the old design
+    slow = RmiiTiming(2, 19, 4, 2, 0.1, 1, 2, 5)  # valid 35..34.1: never
+    with pytest.raises(ValueError, match=r"never stable .* window is -0.900 ns"):
+        rx_capture(slow)
+    assert qsf_commands(["rmii_eth"])[1:] == [
+        "set_instance_assignment -name FAST_INPUT_REGISTER ON -to rmii_eth_crs_dv",
+        "set_instance_assignment -name FAST_INPUT_REGISTER ON -to rmii_eth_rx_data[*]"]
 
 
 def test_sdc_without_ethernet():

@@ -73,8 +73,11 @@ def test_de10nano_project_files(de10nano_build):
     assert "#define MYOCONTROL_CTRL5_DEADBAND_OFFSET 3" in myo     # the firmware compiled with it
 
 
-def _sdc_clocks(sdc):
-    return re.findall(r"^create_clock -name (\w+)", sdc, re.M) + ["sys_clk"]
+def _sdc_clocks(sdc, v):
+    """Every clock of the design: the .sdc's own and the PLL's outputs (derive_pll_clocks names
+    them by net: sys_clk, with an RMII PHY rmii_rx_clk)."""
+    return (re.findall(r"^create_clock -name (\w+)", sdc, re.M)
+            + re.findall(r"^assign (\w+) = \w*crg_clkout\d+;", v, re.M))
 
 
 def test_de10nano_quartus_constraints(de10nano_build):
@@ -85,7 +88,8 @@ def test_de10nano_quartus_constraints(de10nano_build):
     gw = os.path.join(de10nano_build, "gateware")
     qsf = open(os.path.join(gw, "terasic_de10nano.qsf")).read()
     sdc = open(os.path.join(gw, "terasic_de10nano.sdc")).read()
-    ports = top_ports(open(os.path.join(gw, "terasic_de10nano.v")).read())
+    v = open(os.path.join(gw, "terasic_de10nano.v")).read()
+    ports = top_ports(v)
     assert 'set_global_assignment -name FAMILY "Cyclone V"' in qsf
     pulled = re.findall(r"-name WEAK_PULL_UP_RESISTOR ON -to (\S+)", qsf)
     assert sorted(pulled) == ["myo_spi0_miso", "myo_spi1_miso"]
@@ -93,10 +97,20 @@ def test_de10nano_quartus_constraints(de10nano_build):
     assert "derive_clock_uncertainty" in sdc and "derive_pll_clocks" in sdc
     # LiteEth's eth_rx/eth_tx are sys_clk by assignment: no clock of their own
     assert not re.search(r"create_clock .*eth_(rx|tx)_clk", sdc)
-    assert "-from [get_clocks" not in sdc
+    assert "set_false_path -from [get_clocks" not in sdc
     groups = re.findall(r"-group \[get_clocks \{([^}]*)\}\]", sdc)
-    assert [g.split() for g in groups] == [["clk50"], ["sys_clk", "rmii_ref_clk"]]
-    assert sorted(_sdc_clocks(sdc)) == sorted(c for g in groups for c in g.split())
+    assert [g.split() for g in groups] == [["clk50"], ["sys_clk", "rmii_rx_clk", "rmii_ref_clk"]]
+    # RX is captured at the valid window's centre by the PLL's second output (12.05 ns after
+    # sys rising), in the I/O cells, on the PHY launch's second capture edge
+    assert ("set_multicycle_path -setup -end 2 -from [get_clocks {rmii_ref_clk}] "
+            "-to [get_clocks {rmii_rx_clk}]") in sdc
+    assert re.findall(r"FAST_INPUT_REGISTER ON -to (\S+)", qsf) == ["rmii_eth_crs_dv",
+                                                                   "rmii_eth_rx_data[*]"]
+    assert re.search(r"\.CLK1_PHASE_SHIFT\s+\(\d+'d12050\)", v)
+    assert re.search(r"assign rmii_rx_clk = \w*crg_clkout1;", v)
+    cap = re.search(r"always @\(posedge rmii_rx_clk\) begin\n(.*?)\nend", v, re.S).group(1)
+    assert re.search(r"<= rmii_eth_rx_data;", cap) and re.search(r"<= rmii_eth_crs_dv;", cap)
+    assert sorted(_sdc_clocks(sdc, v)) == sorted(c for g in groups for c in g.split())
     assert "create_clock -name rmii_ref_clk -period 20.000 -waveform {10.000 20.000}" in sdc
     t = DP83848
     for kind, lim, value in (("input", "max", 14.0 + 1.0), ("input", "min", 2.0 + 0.1),
@@ -194,10 +208,18 @@ def test_de10nano_mn_host_port_constraints(de10nano_mn_build):
     sdc, qsf = _gw(out, "sdc"), _gw(out, "qsf")
     ports = top_ports(_gw(out, "v"))
     assert not re.search(r"create_clock .*eth_(rx|tx)_clk", sdc)
-    assert "-from [get_clocks" not in sdc and "WEAK_PULL_UP_RESISTOR ON -to myo_spi0_miso" in qsf
+    assert "set_false_path -from [get_clocks" not in sdc
+    assert "WEAK_PULL_UP_RESISTOR ON -to myo_spi0_miso" in qsf
     groups = re.findall(r"-group \[get_clocks \{([^}]*)\}\]", sdc)
-    assert [g.split() for g in groups] == [["clk50"], ["sys_clk", "rmii_ref_clk", "rmii_host_ref_clk"]]
-    assert sorted(_sdc_clocks(sdc)) == sorted(c for g in groups for c in g.split())
+    assert [g.split() for g in groups] == [["clk50"], ["sys_clk", "rmii_rx_clk", "rmii_ref_clk",
+                                                       "rmii_host_ref_clk"]]
+    # both PHYs' RX through the one capture clock (same forwarding, same figures)
+    for clk in ("rmii_ref_clk", "rmii_host_ref_clk"):
+        assert (f"set_multicycle_path -setup -end 2 -from [get_clocks {{{clk}}}] "
+                f"-to [get_clocks {{rmii_rx_clk}}]") in sdc
+    assert re.findall(r"FAST_INPUT_REGISTER ON -to (\S+)", qsf) == [
+        "rmii_eth_crs_dv", "rmii_eth_rx_data[*]", "rmii_hosteth_crs_dv", "rmii_hosteth_rx_data[*]"]
+    assert sorted(_sdc_clocks(sdc, _gw(out, "v"))) == sorted(c for g in groups for c in g.split())
     delayed_in, delayed_out = [], []
     for prefix, clk in (("rmii_eth", "rmii_ref_clk"), ("rmii_hosteth", "rmii_host_ref_clk")):
         assert f"create_clock -name {clk} -period 20.000 -waveform {{10.000 20.000}}" in sdc
