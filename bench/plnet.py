@@ -23,18 +23,21 @@ one Verilator model with one clock; every frame is in capture.pcap with its cloc
   before it left NOT_ACTIVE, an SDO invitation before it processed the request - or skipped
   as late: async_late / async_blocked, printed per CN)
 - powerlink.plnet_clocks_per_s: simulation speed of the 6-SoC model
+- sim.build_s[config=plnet]: its cold build (generation, firmware and a C++ compile from
+  scratch: the full run removes the model's obj_dir first; not in --smoke)
 
 A case that fails prints ``BENCH-FAIL <case>: <reason>`` on stderr and the bench goes on
 (exit status 1 at the end); a cycle that is not stable just moves on to the next one tried.
 
-Usage: .venv/bin/python bench/plnet.py [N:MTU ...] [--smoke]   (builds build/plnet-bench the
-first time, ~5 min; --smoke: 1 CN, 10 cycles, on the model tests/powerlink/test_plnet.py built,
+Usage: .venv/bin/python bench/plnet.py [N:MTU ...] [--smoke]   (builds build/plnet-bench from
+scratch, ~5 min; --smoke: 1 CN, 10 cycles, on the model tests/powerlink/test_plnet.py built,
 reused as it is - built only if it is missing)
 """
 import argparse
 import math
 import os
 import re
+import shutil
 import subprocess
 import sys
 import time
@@ -273,7 +276,10 @@ def main():
             # the model as the tests left it (a rebuild takes minutes; the smoke run must not)
             print(f"[bench] --smoke: reusing {build}", file=sys.stderr)
         else:
+            # a cold compile (issue 14's sim.build_s[config=plnet]): the model's C++ is removed
+            shutil.rmtree(os.path.join(build, "gateware", "obj_dir"), ignore_errors=True)
             plnet.build(build, n_cns=N, port=PORT, log=lambda m: print(m, file=sys.stderr))
+            bench("sim.build_s[config=plnet]", time.time() - t0, "s")
     except Exception as e:             # noqa: BLE001 - reported, nothing to run
         bench_fail("plnet.build", f"{type(e).__name__}: {e}")
         return 1

@@ -12,6 +12,7 @@ The bench smokes (tests/test_bench.py) are units of their own.
 The slowest units are handed out first, so that the two processes end together (measured in
 a cold `make test`, seconds; a unit not listed is short)."""
 import os
+import re
 
 import pytest
 
@@ -43,7 +44,8 @@ def unit(item):
 @pytest.hookimpl(tryfirst=True)       # before xdist's hook turns the group into a nodeid suffix
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        item.add_marker(pytest.mark.xdist_group(unit(item)))
+        # xdist appends "@<group>" to the test's id, which cocotb's runner makes a file name
+        item.add_marker(pytest.mark.xdist_group(re.sub(r"[^\w.-]", "_", unit(item))))
     # slowest units first; a stable sort keeps every unit's own test order
     items.sort(key=lambda it: -SLOW_UNITS.get(unit(it), 0))
 

@@ -13,14 +13,20 @@ from .conftest import wait_js
 def test_step_response_in_the_page(browser, serve, sim_build, tmp_path):
     from soc.console import SimConsole
     with SimConsole(sim_build, port=free_port()) as con:
-        dash = serve(SimSource(), MotorConsole(con, poll_s=1.0))
+        motors = MotorConsole(con, poll_s=1.0)
+        dash = serve(SimSource(), motors)
         browser.get(dash.url)
         wait_js(browser, "document.querySelectorAll('#motortable tr.motor').length === 2", 120,
                 "motors table (the sim SoC has 2 virtual boards)")
         browser.find_element(By.ID, "stepms").clear()
         browser.find_element(By.ID, "stepms").send_keys("60")
         browser.find_element(By.ID, "step").click()
-        n = wait_js(browser, "window.dash.step && window.dash.step.samples.length", 300, "step plot")
+        try:
+            n = wait_js(browser, "window.dash.step && window.dash.step.samples.length", 300,
+                        "step plot")
+        except AssertionError as e:     # say what the motor source saw (CI failed here once)
+            raise AssertionError(f"{e}; motor source: busy={motors.busy!r} error={motors.error!r}"
+                                 f"; page: {browser.find_element(By.TAG_NAME, 'body').text[-800:]!r}")
         assert n == 7                                   # 0, 10, ..., 60 ms
         pos = browser.execute_script("return window.dash.step.samples.map(s => s[1])")
         assert pos[0] < 100 and pos[-1] > 3000 and pos == sorted(pos)   # rises towards 9000
