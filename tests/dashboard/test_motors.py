@@ -26,7 +26,8 @@ def test_step_response_in_the_page(browser, serve, sim_build, tmp_path):
                         "step plot")
         except AssertionError as e:     # say what the motor source saw (CI failed here once)
             raise AssertionError(f"{e}; motor source: busy={motors.busy!r} error={motors.error!r}"
-                                 f"; page: {browser.find_element(By.TAG_NAME, 'body').text[-800:]!r}")
+                                 f"; server errors: {list(dash.errors)[-3:]!r}; page: "
+                                 f"{browser.find_element(By.TAG_NAME, 'body').text[-800:]!r}")
         assert n == 7                                   # 0, 10, ..., 60 ms
         pos = browser.execute_script("return window.dash.step.samples.map(s => s[1])")
         assert pos[0] < 100 and pos[-1] > 3000 and pos == sorted(pos)   # rises towards 9000
