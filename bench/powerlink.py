@@ -19,7 +19,6 @@ status 1 at the end); a cycle that is not stable just ends the search for that C
 Needs root (namespace, TAPs). Usage: .venv/bin/python bench/powerlink.py [--cns 2] [--smoke]
 """
 import argparse
-import inspect
 import os
 import re
 import statistics
@@ -113,14 +112,14 @@ def main():
     if os.geteuid() != 0:
         bench_fail("powerlink", "needs root (network namespace, TAP devices)")
         return 1
-    extra = {"spi_buses": 0} if "spi_buses" in inspect.signature(sim.build).parameters else {}
     try:
         if args.smoke and os.path.exists(os.path.join(BUILD, "gateware", "obj_dir", "Vsim")):
             # the model as the tests left it: regenerating it could rewrite files under
             # the tests' running nodes
             print(f"[bench] --smoke: reusing {BUILD}", file=sys.stderr)
         else:
-            sim.build(BUILD, ethernet=True, log=lambda *a: None, **extra)
+            # as tests/conftest.py pl_build: no MyoControl buses
+            sim.build(BUILD, ethernet=True, spi_buses=0, log=lambda *a: None)
     except Exception as e:             # noqa: BLE001 - reported, nothing to run
         bench_fail("powerlink.build", f"{type(e).__name__}: {e}")
         return 1

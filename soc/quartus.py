@@ -13,7 +13,8 @@ board needs on top, from the build's pin plan:
 
 Clock structure of the SoC (targets/de10nano.py): clk50 (board oscillator) -> PLL -> sys
 (50 MHz) and, with an RMII PHY, ``rmii_rx``: sys phase-shifted to the centre of the RX data's
-valid window, which clocks only the RX capture registers (soc/rmii_capture.py, rx_capture).  LiteEth's ``eth``, ``eth_rx`` and ``eth_tx`` domains are sys by assignment
+valid window, which clocks only the RX capture registers (soc/rmii_capture.py, rx_capture).
+LiteEth's ``eth``, ``eth_rx`` and ``eth_tx`` domains are sys by assignment
 (``assign eth_clk = sys_clk``), so MAC <-> SoC paths are synchronous and stay timed; LiteX's
 own constraints declared them as separate clocks with a false path in one direction only,
 which timed eth -> sys against a clock that does not exist.  Those are removed

@@ -49,7 +49,8 @@ def mn():
         log = open(os.path.join(work, "vsim.log"), "w")
         proc = __import__("targets.plnet", fromlist=["run"]).run(
             build, port=PORT, pcap=os.path.join(work, "capture.pcap"), netns=net.ns,
-            host_tap=TAP, workdir=os.path.join(work, "run"), stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+            host_tap=TAP, workdir=os.path.join(work, "run"), stdout=log,
+            stderr=subprocess.STDOUT, start_new_session=True)
         try:
             con = _Console(net.ns, PORT, timeout=60)
             # the banner's prompt, with no input before it: a newline sent while the model
