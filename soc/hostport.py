@@ -135,16 +135,50 @@ class HostMailbox(LiteXModule):
 
 def add_host_port(soc, phy, ip_address=MN_HOST_IP, mac_address=MN_HOST_MAC, sim=False):
     """Host port on ``phy`` (a LiteEth PHY whose clock domains are eth_rx/eth_tx, as every
-    LiteEth PHY makes them): LiteX's own Etherbone on UDP ETHERBONE_PORT and the mailbox
-    (CSRs ``hostport_*``, memories ``hostrx`` / ``hosttx``) on UDP COMMAND_PORT.
+    LiteEth PHY makes them): LiteX's own Etherbone on UDP ETHERBONE_PORT, the mailbox
+    (CSRs ``hostport_*``, memories ``hostrx`` / ``hosttx``) on UDP COMMAND_PORT, and the
+    virtual Ethernet bridge's MAC (``hostethmac``, LiteEth's wishbone slots).
 
     The PHY's domains are renamed to hosteth_rx/_tx: the POWERLINK MAC's PHY already owns
-    eth_rx/eth_tx, and the two ports never share a clock domain or a frame."""
+    eth_rx/eth_tx, and the two ports never share a clock domain or a frame.
+
+    LiteEth's hybrid MAC (what LiteX's ``add_etherbone(with_ethmac=True)`` builds, which
+    cannot be called here: it names its MAC ``ethmac``, the POWERLINK MAC's name): frames for
+    the MN's own MAC (and broadcast) go to the UDP/IP core, every frame not for it (and
+    broadcast) to the CPU's slots - the PC's frames for the CNs (pl_veth_mn.c)."""
+    from liteeth.core import LiteEthUDPIPCore
+    from liteeth.frontend.etherbone import LiteEthEtherbone
+
     soc.hostethphy = ClockDomainsRenamer({"eth_rx": "hosteth_rx", "eth_tx": "hosteth_tx"})(phy)
-    soc.add_etherbone(name="hostbone", phy=phy, phy_cd="hosteth", ip_address=ip_address,
-                      mac_address=mac_address, udp_port=protocol.ETHERBONE_PORT,
-                      with_timing_constraints=not sim)
-    core = getattr(soc, "ethcore_hostbone")
+    core = LiteEthUDPIPCore(phy=phy, mac_address=mac_address, ip_address=ip_address,
+                            clk_freq=soc.clk_freq, dw=8, with_ip_broadcast=True,
+                            interface="hybrid", endianness=soc.cpu.endianness)
+    core = ClockDomainsRenamer({"eth_tx": "hosteth_tx", "eth_rx": "hosteth_rx"})(core)
+    core.autocsr_exclude = {"mac"}          # its CSRs are hostethmac's (below)
+    soc.add_module(name="ethcore_hostbone", module=core)
+    soc.cd_hostbone = ClockDomain("hostbone")
+    soc.comb += [soc.cd_hostbone.clk.eq(ClockSignal("sys")),
+                 soc.cd_hostbone.rst.eq(ResetSignal("sys"))]
+    soc.hostbone = LiteEthEtherbone(core.udp, protocol.ETHERBONE_PORT, buffer_depth=16,
+                                    cd="hostbone")
+    soc.bus.add_master(name="hostbone", master=soc.hostbone.wishbone.bus)
+    if not sim:
+        cd = getattr(phy, "crg", phy)
+        soc.platform.add_period_constraint(cd.cd_eth_rx.clk, 1e9 / phy.rx_clk_freq)
+        soc.platform.add_false_path_constraints(soc.crg.cd_sys.clk, cd.cd_eth_rx.clk)
+        if cd.cd_eth_tx.clk is not cd.cd_eth_rx.clk:
+            soc.platform.add_period_constraint(cd.cd_eth_tx.clk, 1e9 / phy.tx_clk_freq)
+            soc.platform.add_false_path_constraints(soc.crg.cd_sys.clk, cd.cd_eth_tx.clk)
+    # the bridge's slots: RX (frames from the PC) then TX, uncached memory on the CPU's bus
+    soc.hostethmac = mac = core.mac
+    rx = mac.rx_slots.constant * mac.slot_size.constant
+    tx = mac.tx_slots.constant * mac.slot_size.constant
+    soc.bus.add_region("hostethmac", SoCRegion(size=rx + tx, linker=True, cached=False))
+    base = soc.bus.regions["hostethmac"].origin
+    soc.bus.add_slave(name="hostethmac_rx", slave=mac.bus_rx,
+                      region=SoCRegion(origin=base, size=rx, linker=True, cached=False))
+    soc.bus.add_slave(name="hostethmac_tx", slave=mac.bus_tx,
+                      region=SoCRegion(origin=base + rx, size=tx, linker=True, cached=False))
     # the mailbox runs on sys; its own domain name keeps the core's renamer off it
     soc.cd_hostport = ClockDomain("hostport")
     soc.comb += [soc.cd_hostport.clk.eq(ClockSignal("sys")),

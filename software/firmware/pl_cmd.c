@@ -12,6 +12,7 @@
 #include "pl_eth.h"
 #include "pl_host.h"
 #include "pl_mn.h"
+#include "pl_veth.h"
 #include "shell.h"
 #include "sys.h"
 
@@ -40,6 +41,38 @@ static void counters(void)
 #ifdef CSR_PL_ISO_BASE
 	printf("rx_filtered=%u\n", (unsigned)pl_iso_rx_filtered_read());
 #endif
+}
+
+/* Virtual Ethernet: the CN's IPv4 host, or the MN's bridge (a build with a host port). */
+static int veth_show(void)
+{
+	if (pl.role == PL_ROLE_CN) {
+		const struct veth_stats *v = &veth_cn;
+		printf("rx=%u arp=%u icmp=%u udp_echo=%u unreachable=%u not_for_us=%u bad=%u "
+		       "unsupported=%u too_long=%u async_overrun=%u\n", (unsigned)v->rx,
+		       (unsigned)v->arp, (unsigned)v->icmp, (unsigned)v->udp_echo,
+		       (unsigned)v->unreachable, (unsigned)v->not_for_us, (unsigned)v->bad,
+		       (unsigned)v->unsupported, (unsigned)v->too_long,
+		       (unsigned)pl.cnt.async_overrun);
+		return 0;
+	}
+#ifdef CSR_HOSTETHMAC_BASE
+	if (pl.role == PL_ROLE_MN) {
+		const struct veth_mn_stats *v = &veth_mn;
+		uint32_t invites = 0;
+		for (int i = 0; i < mn.ncns; i++)
+			invites += mn.cn[i].rs_invites;
+		printf("to_segment=%u to_pc=%u slots=%u rs_invites=%u filtered=%u too_long=%u "
+		       "late=%u from_unknown=%u pc_busy=%u hw_dropped=%u\n",
+		       (unsigned)v->to_segment, (unsigned)v->to_pc, (unsigned)mn.st.veth_slots,
+		       (unsigned)invites, (unsigned)v->filtered, (unsigned)v->too_long,
+		       (unsigned)v->late, (unsigned)v->from_unknown, (unsigned)v->pc_busy,
+		       (unsigned)v->hw_dropped);
+		return 0;
+	}
+#endif
+	printf("error: no virtual Ethernet here (a CN, or an MN with a host port)\n");
+	return SHELL_REPORTED;
 }
 
 static int status(void)
@@ -296,6 +329,8 @@ static int cmd_pl(int argc, char **argv)
 	if (!strcmp(sub, "host"))
 		return need_mn() ? SHELL_REPORTED : host_show();  /* the host port's motor service (pl_host.c) */
 #endif
+	if (!strcmp(sub, "veth"))
+		return veth_show();
 	if (!strcmp(sub, "drop")) {
 		if (argc != 4 || strcmp(argv[2], "sdo") || shell_parse_u32(argv[3], &a)) {
 			printf("usage: pl drop sdo <n>   (drop the next n received SDO frames)\n");
@@ -449,5 +484,5 @@ static int cmd_pl(int argc, char **argv)
 	return SHELL_REPORTED;
 }
 SHELL_COMMAND(pl, "POWERLINK: status|node <id>|mn <cycle-us> <cns..>|stop|nodes|stats|log|"
-	      "set|preq|motors|sdo|drop|late|fault|od|pdo|cdc|host", cmd_pl);
+	      "set|preq|motors|sdo|drop|late|fault|od|pdo|cdc|host|veth", cmd_pl);
 #endif

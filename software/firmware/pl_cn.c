@@ -8,6 +8,7 @@
 #include "od.h"
 #include "pl.h"
 #include "pl_eth.h"
+#include "pl_veth.h"
 
 /* Motor objects 0..PL_HW_MOTORS-1 are MyoControl's motors 0..PL_HW_MOTORS-1 when the build has
  * MyoControl; the others (all of them without MyoControl) run the placeholder model below. */
@@ -18,12 +19,12 @@
 #endif
 
 static uint8_t tx[PL_MAX_FRAME];   /* a PRes may carry up to 1490 payload bytes */
-/* Async frames (SDO replies) wait here until the MN invites us (UnspecifiedInvite), one
- * per invitation, oldest first; RS in PRes/StatusResponse tells the MN how many wait. A reply
- * that finds the queue full is dropped and counted (async_overrun): the MN's SDO resend asks
- * for it again. */
+/* Async frames (SDO replies, virtual Ethernet answers) wait here until the MN invites us
+ * (UnspecifiedInvite), one per invitation, oldest first; RS in PRes/StatusResponse tells the
+ * MN how many wait. A frame that finds the queue full is dropped and counted (async_overrun):
+ * the MN's SDO resend asks for it again, an IP peer retries. */
 #define PL_ASYNC_QUEUE 4
-#define PL_ASYNC_FRAME 64      /* the server's longest reply (sdo.c last[]) */
+#define PL_ASYNC_FRAME (14 + PL_CN_MTU)   /* the MTU this CN reports in IdentResponse */
 static uint8_t async_q[PL_ASYNC_QUEUE][PL_ASYNC_FRAME];
 static uint8_t async_qlen[PL_ASYNC_QUEUE];
 static int async_head, async_len;   /* oldest entry, number of queued frames */
@@ -47,6 +48,22 @@ static void async_send_one(void)
 	async_head = (async_head + 1) % PL_ASYNC_QUEUE;
 	async_len--;
 }
+/* Virtual Ethernet: an ordinary frame for us (our MAC or broadcast) -> the IPv4 host's
+ * answer, if any, into the async queue (sent when the MN invites us, never in the
+ * isochronous phase). Only while in the POWERLINK cycle: before PreOp1 no MN invites. */
+struct veth_stats veth_cn;
+static uint8_t veth_ip[4];
+
+static void veth_rx(const uint8_t *f, int len)
+{
+	static uint8_t out[PL_ASYNC_FRAME];
+	if (pl.nmt == ST_NOT_ACTIVE || pl.nmt == ST_BASIC_ETH || pl.nmt == ST_STOPPED)
+		return;
+	int n = veth_answer(f, len, pl_mac, veth_ip, out, sizeof(out), &veth_cn);
+	if (n)
+		async_push(out, n);
+}
+
 static uint64_t last_soc;
 static int32_t prev_position[PL_MOTORS];
 
@@ -139,6 +156,9 @@ void cn_start(uint8_t node_id)
 	uint8_t mac[6] = {0x02, 0x52, 0x42, 0x59, 0x00, node_id};  /* locally administered */
 	pl_eth_init(mac);
 	pl_eth_ignore = 1 << MT_PRES;      /* the other CNs' PRes: nothing for us in them */
+	memset(&veth_cn, 0, sizeof(veth_cn));
+	veth_cn_ip(node_id, veth_ip);
+	pl_eth_foreign = veth_rx;
 	pl_set_state(ST_INIT);
 	od_init(node_id);
 	reset_app();
@@ -341,7 +361,7 @@ static void send_ident(void)
 	wr32(tx + 52, od.revision);
 	wr32(tx + 56, od.serial);
 	/* IP 192.168.100.<id>/24 as DS 301 suggests for node ids; gateway .254 */
-	tx[84] = 192; tx[85] = 168; tx[86] = 100; tx[87] = pl.node_id;
+	memcpy(tx + 84, veth_ip, 4);           /* the address its virtual Ethernet answers */
 	tx[88] = 255; tx[89] = 255; tx[90] = 255; tx[91] = 0;
 	tx[92] = 192; tx[93] = 168; tx[94] = 100; tx[95] = 254;
 	memcpy(tx + 96, "roboy-cn-", 9);

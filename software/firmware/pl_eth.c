@@ -10,15 +10,14 @@
 #include "pl_defs.h"
 #include "pl_eth.h"
 
-#define SLOT(n) ((volatile uint8_t *)(ETHMAC_BASE + ETHMAC_SLOT_SIZE * (n)))
-#define SLOT32(n) ((volatile uint32_t *)(ETHMAC_BASE + ETHMAC_SLOT_SIZE * (n)))
+#define SLOT(n) (ETHMAC_BASE + ETHMAC_SLOT_SIZE * (n))
 
 /* Word copies: each access to the slots is a bus transaction, so 32-bit accesses move a
  * frame ~4x faster than bytes (the MN handles a PRes per CN per cycle). The slots hold the
  * frame bytes in memory order and the CPU is little-endian, so a word is 4 frame bytes. */
-static void slot_read_from(uint8_t *dst, unsigned int slot, int i, int n)
+void pl_slot_read(uint8_t *dst, uintptr_t slot, int i, int n)
 {
-	volatile uint32_t *w = SLOT32(slot);
+	volatile uint32_t *w = (volatile uint32_t *)slot;
 	for (; i + 4 <= n; i += 4) {
 		uint32_t v = w[i / 4];
 		dst[i] = v;
@@ -26,23 +25,18 @@ static void slot_read_from(uint8_t *dst, unsigned int slot, int i, int n)
 		dst[i + 2] = v >> 16;
 		dst[i + 3] = v >> 24;
 	}
-	volatile uint8_t *b = SLOT(slot);
+	volatile uint8_t *b = (volatile uint8_t *)slot;
 	for (; i < n; i++)
 		dst[i] = b[i];
 }
 
-static void slot_read(uint8_t *dst, unsigned int slot, int n)
+void pl_slot_write(uintptr_t slot, const uint8_t *src, int n)
 {
-	slot_read_from(dst, slot, 0, n);
-}
-
-static void slot_write(unsigned int slot, const uint8_t *src, int n)
-{
-	volatile uint32_t *w = SLOT32(slot);
+	volatile uint32_t *w = (volatile uint32_t *)slot;
 	int i = 0;
 	for (; i + 4 <= n; i += 4)
 		w[i / 4] = src[i] | src[i + 1] << 8 | src[i + 2] << 16 | (uint32_t)src[i + 3] << 24;
-	volatile uint8_t *b = SLOT(slot);
+	volatile uint8_t *b = (volatile uint8_t *)slot;
 	for (; i < n; i++)
 		b[i] = src[i];
 }
@@ -54,6 +48,8 @@ const uint8_t PL_MAC_ASND[6] = {0x01, 0x11, 0x1E, 0x00, 0x00, 0x04};
 
 struct pl_eth_stats pl_eth_stats;
 uint8_t pl_eth_ignore;
+void (*pl_eth_foreign)(const uint8_t *f, int len);
+uint8_t pl_eth_promisc;
 uint8_t pl_mac[6];
 static unsigned int txslot;
 static uint32_t hw_errors0;
@@ -61,6 +57,8 @@ static uint32_t hw_errors0;
 void pl_eth_init(const uint8_t mac[6])
 {
 	memcpy(pl_mac, mac, 6);
+	pl_eth_foreign = 0;                /* the role that starts sets its own */
+	pl_eth_promisc = 0;
 	/* drop whatever arrived before we started (e.g. IPv6 chatter of the host side) */
 	while (ethmac_sram_writer_ev_pending_read() & 1)
 		ethmac_sram_writer_ev_pending_write(1);
@@ -90,10 +88,19 @@ int pl_eth_recv(uint8_t *buf, int max)
 		/* the header first: on a hub every node gets every frame (the other CNs' PReqs and
 		 * PRes, ...), and copying those whole would cost more time than a cycle has */
 		int head = n < 16 ? n : 16;
-		slot_read(buf, slot, head);
+		pl_slot_read(buf, SLOT(slot), 0, head);
 		pl_eth_stats.rx++;
 		int drop = 0;
-		if (n < 14 || ((buf[12] << 8) | buf[13]) != PL_ETHERTYPE) {
+		int foreign = n < 14 || ((buf[12] << 8) | buf[13]) != PL_ETHERTYPE;
+		if (foreign && n >= 14 && pl_eth_foreign && (pl_eth_promisc || for_us(buf))) {
+			/* virtual Ethernet (pl_veth.h): the role's handler takes the whole frame */
+			pl_slot_read(buf, SLOT(slot), head, n);
+			ethmac_sram_writer_ev_pending_write(1);
+			pl_eth_stats.rx_veth++;
+			pl_eth_foreign(buf, n);
+			continue;
+		}
+		if (foreign) {
 			pl_eth_stats.rx_foreign++;      /* not POWERLINK: ignored, not an error */
 			drop = 1;
 		} else if (!for_us(buf)) {
@@ -104,7 +111,7 @@ int pl_eth_recv(uint8_t *buf, int max)
 			drop = 1;
 		}
 		if (!drop && n > head)
-			slot_read_from(buf, slot, head, n);
+			pl_slot_read(buf, SLOT(slot), head, n);
 		ethmac_sram_writer_ev_pending_write(1);
 		pl_eth_stats.rx_dropped_hw = ethmac_sram_writer_errors_read() - hw_errors0;
 		if (drop)
@@ -130,7 +137,7 @@ int pl_eth_send(const uint8_t *frame, int len)
 		frame = padded;
 		len = PL_MIN_FRAME;
 	}
-	slot_write(ETHMAC_RX_SLOTS + txslot, frame, len);
+	pl_slot_write(SLOT(ETHMAC_RX_SLOTS + txslot), frame, len);
 	ethmac_sram_reader_slot_write(txslot);
 	ethmac_sram_reader_length_write(len);
 	ethmac_sram_reader_start_write(1);

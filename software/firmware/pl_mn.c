@@ -15,6 +15,7 @@
 #include "pl_cdc.h"
 #include "pl_eth.h"
 #include "pl_mn.h"
+#include "pl_veth.h"
 #include "shell.h"
 
 struct mn mn;
@@ -78,6 +79,7 @@ static void cn_reset(struct mn_cn *c)
 	c->sdo_ack = 0;
 	c->invited = 0;
 	c->reset_pending = 0;
+	c->rs = 0;
 	set_step(c, CN_IDENT);
 }
 
@@ -145,6 +147,11 @@ int mn_start(uint32_t cycle_us, const uint8_t *cns, int ncns, uint32_t response_
 	uint8_t mac[6] = {0x02, 0x52, 0x42, 0x59, 0x00, PL_NODE_MN};
 	pl_eth_init(mac);
 	pl_eth_ignore = 0;
+#ifdef CSR_HOSTETHMAC_BASE
+	/* the virtual Ethernet bridge: the CNs' ordinary frames go to the PC's MAC, not ours */
+	pl_eth_foreign = veth_mn_from_segment;
+	pl_eth_promisc = 1;
+#endif
 	mn.cycle_us = cycle_us;
 	mn.response_ns = response_ns;
 	mn.mtu = mtu;
@@ -398,6 +405,15 @@ static int async_for(struct mn_cn *c, uint8_t *svid, int *own)
 		*own = -3;                    /* acknowledge the last answer */
 		return 1;
 	}
+	/* DS 301: a CN with frames waiting (RS > 0: its SDO server's or its virtual Ethernet's)
+	 * sends one when an UnspecifiedInvite names it. The RS of the PRes right after an
+	 * invitation may be older than the CN's answer to it: not taken for another one. */
+	if (c->rs && c->in_iso &&
+	    !(c->invited == SV_UNSPEC && mn.st.cycles - c->invited_cycle < 2)) {
+		c->rs_invites++;
+		*svid = SV_UNSPEC;
+		return 1;
+	}
 	return 0;
 }
 
@@ -410,11 +426,29 @@ static struct {
 	uint8_t svid, target;
 } plan;
 
+#define OWN_VETH -4                   /* plan.own: the MN sends a PC frame (pl_veth.h) */
+
 static void plan_async(void)
 {
 	uint8_t svid = SV_NONE, target = 0;
 	int own = 0;
 	struct mn_cn *sel = 0;
+#ifdef CSR_HOSTETHMAC_BASE
+	/* a PC frame takes every other slot while the CNs need them, any free one otherwise:
+	 * the boot, SDO and the CNs' answers keep half of the slots under a flood from the PC */
+	static int veth_last;
+	int veth = veth_mn_ready();
+	if (veth && !veth_last) {
+		veth_last = 1;
+		mn.st.veth_slots++;
+		plan.sel = 0;
+		plan.own = OWN_VETH;
+		plan.svid = SV_UNSPEC;        /* the MN invites itself */
+		plan.target = PL_NODE_MN;
+		return;
+	}
+	veth_last = 0;
+#endif
 	for (int k = 0; k < mn.ncns && !sel; k++) {
 		struct mn_cn *c = &mn.cn[(rr + k) % mn.ncns];
 		struct cdc_xfer x;
@@ -435,6 +469,15 @@ static void plan_async(void)
 		svid = SV_UNSPEC;             /* the MN invites itself */
 		target = PL_NODE_MN;
 	}
+#ifdef CSR_HOSTETHMAC_BASE
+	if (!sel && veth) {
+		veth_last = 1;
+		mn.st.veth_slots++;
+		own = OWN_VETH;
+		svid = SV_UNSPEC;
+		target = PL_NODE_MN;
+	}
+#endif
 	plan.sel = sel;
 	plan.own = own;
 	plan.svid = svid;
@@ -444,6 +487,13 @@ static void plan_async(void)
 static void send_own(void)
 {
 	struct mn_cn *sel = plan.sel;
+#ifdef CSR_HOSTETHMAC_BASE
+	if (plan.own == OWN_VETH) {
+		veth_mn_send();
+		plan.own = 0;
+		return;
+	}
+#endif
 	if (sel && plan.own > 0) {
 		send_nmt(sel, plan.own);
 	} else if (sel && plan.own == -2) {
@@ -543,6 +593,7 @@ static void pres_seen(struct mn_cn *c, uint8_t nmt)
 static void on_pres(struct mn_cn *c, const uint8_t *f)
 {
 	int n = rd16(f + 22);
+	c->rs = f[19] & 7;
 	memcpy(c->pres, f + 24, n < PRES_PAYLOAD ? n : PRES_PAYLOAD);
 	pres_seen(c, f[17]);
 }
@@ -675,6 +726,7 @@ void mn_frame(const uint8_t *f, int len)
 	case SV_IDENT:
 		if (len < 64) { pl.cnt.truncated++; return; }
 		memcpy(c->mac, f + 6, 6);
+		c->rs = f[19] & 7;
 		c->nmt = f[20];
 		c->response_ns = rd32(f + 34);
 		c->mtu = rd16(f + 28);
@@ -701,6 +753,7 @@ void mn_frame(const uint8_t *f, int len)
 		break;
 	case SV_STATUS:
 		c->nmt = f[20];
+		c->rs = f[19] & 7;
 		if (fell_back(c, c->nmt))
 			break;
 		if (c->step == CN_STATUS && c->nmt == ST_PREOP2) {
@@ -738,6 +791,7 @@ void mn_frame(const uint8_t *f, int len)
 #define IFIELD(v, REG, F) (((v) >> PL_ISO_##REG##_##F##_OFFSET) & ((1u << PL_ISO_##REG##_##F##_SIZE) - 1))
 #define SP_WORDS (PREQ_PAYLOAD / 4)
 #define PL_MN_SEND_NS 20000    /* send_own() building the frame + LiteEth starting it */
+#define PL_VETH_COPY_NS_PER_BYTE 60  /* a staged PC frame into LiteEth's TX slot (word copies) */
 #define FB_WORDS (PRES_PAYLOAD / 4)
 
 static uint32_t iso_soa, iso_ok[MN_MAX_CNS], iso_miss[MN_MAX_CNS];
@@ -748,8 +802,13 @@ static uint32_t iso_soc_minus_soa;     /* cycles - soa_count between cycles (a s
  * the RX slots, and a firmware held up by the console would find no slot for a CN's ASnd) */
 static void rx_filter(int pres)
 {
+#ifdef CSR_HOSTETHMAC_BASE
+	uint32_t unicast = 0;             /* the bridge forwards the CNs' frames to the PC's MAC */
+#else
+	uint32_t unicast = 1;
+#endif
 	pl_iso_rx_filter_write((uint32_t)pres << CSR_PL_ISO_RX_FILTER_PRES_OFFSET |
-			       1u << CSR_PL_ISO_RX_FILTER_UNICAST_OFFSET);
+			       unicast << CSR_PL_ISO_RX_FILTER_UNICAST_OFFSET);
 }
 
 static void iso_stop(void)
@@ -812,6 +871,7 @@ static void iso_results(void)
 			/* low word of the 33-bit pres<i>: nmt, flags, rs, thr */
 			uint32_t pr = csr_read_simple(IADDR(PRES, i) + 4);
 			uint32_t lat = csr_read_simple(IADDR(LAT, i));
+			c->rs = IFIELD(pr, PRES, RS) & 7;
 			c->lat_clk = IFIELD(lat, LAT, LAST);
 			if (c->lat_clk > c->lat_max_clk)
 				c->lat_max_clk = c->lat_clk;
@@ -862,6 +922,15 @@ static void iso_tick(void)
 	uint64_t deadline = pl_iso_soc_ts_read() + pl_iso_cycle_ticks_read() -
 			    pl_iso_async_guard_read() -
 			    PL_MN_SEND_NS / (1000000000 / CONFIG_CLOCK_FREQUENCY);
+#ifdef CSR_HOSTETHMAC_BASE
+	/* a PC frame may be longer than the gate's one minimum frame: its whole wire time and
+	 * its copy into LiteEth must end before the gate shuts */
+	if (plan.own == OWN_VETH) {
+		int len = veth_mn_staged_len();
+		deadline -= (pl_wire_ns(len) - pl_wire_ns(60) + len * PL_VETH_COPY_NS_PER_BYTE) /
+			    (1000000000 / CONFIG_CLOCK_FREQUENCY);
+	}
+#endif
 	/* and only if that SoA carried the plan: a ctrl write that came after the SoA had
 	 * started (firmware late) leaves the slot to whomever the older plan invited */
 	uint32_t sl = pl_iso_soa_last_read();
@@ -873,6 +942,13 @@ static void iso_tick(void)
 		mn.st.async_late++;
 		plan.sel = 0;
 	}
+#ifdef CSR_HOSTETHMAC_BASE
+	else if (plan.own == OWN_VETH) {
+		mn.st.async_late++;
+		veth_mn_not_sent();
+		plan.own = 0;
+	}
+#endif
 	mn.st.cycles++;
 	iso_results();
 	update_mn_state();

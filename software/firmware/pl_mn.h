@@ -22,6 +22,9 @@ struct mn_cn {
 	uint32_t fallbacks;                  /* reported a lower NMT state than its boot step needs */
 	uint8_t invited;                     /* service of the last SoA that invited it (0 none) */
 	uint8_t reset_pending;               /* identified beyond PRE_OPERATIONAL_2: reset it first */
+	uint8_t rs;                          /* RS of its last PRes / Ident- / StatusResponse:
+	                                      * async frames waiting in it (0..7, DS 301) */
+	uint32_t rs_invites;                 /* UnspecifiedInvites sent for its RS */
 	uint32_t invited_cycle;              /* ... planned in that cycle (mn.st.cycles) */
 	uint32_t response_ns;                /* its IdentResponse ResponseTime */
 	uint16_t mtu;                        /* its IdentResponse MTU */
@@ -47,6 +50,7 @@ struct mn_stats {
 	uint32_t cycles, periods, overruns, late_pres, unexpected, async_late;
 	uint32_t uninvited;                  /* Ident/StatusResponse to 255 from a node not invited */
 	uint32_t console_missed;             /* cycles not followed while the console printed */
+	uint32_t veth_slots;                 /* async slots the MN took for a PC frame */
 	uint32_t period_min_us, period_max_us, busy_max_us;
 	uint64_t period_sum_us;
 	uint64_t last_soc, boot_start, boot_done;

@@ -360,3 +360,123 @@ def test_bad_sdo_requests_are_counted_and_unanswered(mn):
         assert int(after[reason]) == int(before[reason]) + 1, (reason, before, after)
     assert int(after["sdo_answered"]) == int(before["sdo_answered"])
     assert all(p == sp0 for p in _preqs(pcap, 1)[-3:])
+
+
+PC_VETH_IP = "192.168.100.254"    # the PC on the CNs' subnet (DS 301: 192.168.100.<node id>)
+
+
+def _cn_ip(node):
+    return f"192.168.100.{node}"
+
+
+def _veth_frames(frames):
+    """Every non-POWERLINK frame of a capture slice with the SoA before it and the SoC after
+    it: (frame, soa, next_soc)."""
+    out, soa, pending = [], None, []
+    for f in frames:
+        if f.data[12:14] != b"\x88\xab":
+            pending.append((f, soa))
+        elif f.data[14] == plf.MT_SOA:
+            soa = f
+        elif f.data[14] == plf.MT_SOC:
+            out += [(p, s, f) for p, s in pending]
+            pending = []
+    return out
+
+
+def test_virtual_ethernet_ping_and_udp_reach_the_cns_in_the_async_phase(mn):
+    """Requirement 5 (thesis 1.2): ordinary IP between the PC and the CNs on the POWERLINK
+    cabling. The PC's own IP stack (Linux ping, UDP sockets in the namespace) reaches CN 1 and
+    CN 2 at 192.168.100.<id> through the MN's bridge: ARP, ICMP echo, UDP echo (port 7) and
+    ICMP port unreachable (a refused UDP port). On the segment (clock-exact capture) every
+    such frame is in an asynchronous phase, ends before the next SoC, and was invited: the
+    PC's after a SoA that names the MN (UnspecifiedInvite to 240), a CN's after one that
+    names that CN (its PRes had RS > 0). SoC period and PReq -> PRes times are unchanged, also
+    under a flood of datagrams from the PC, which the MN throttles and counts."""
+    net, con, sock, pcap, build = mn
+
+    def ns(*args, **kw):
+        return subprocess.run(["ip", "netns", "exec", net.ns, *args], capture_output=True,
+                              text=True, **kw)
+    ns("ip", "addr", "add", f"{PC_VETH_IP}/24", "dev", TAP).check_returncode()
+    # the model runs ~2000x slower than real time: an ARP round trip (4-5 POWERLINK cycles)
+    # is seconds of wall time, the kernel's 1 s retransmit would give up before it
+    ns("sysctl", "-w", f"net.ipv4.neigh.{TAP}.retrans_time_ms=30000").check_returncode()
+    n0 = len(read_pcap(pcap))
+    _cycles(sock, 3)
+    before = _cycle_timing(read_pcap(pcap)[n0:])
+    cn1 = _Console(net.ns, PORT + 1)
+    m0, c0 = kv(con.command("pl veth")), kv(cn1.command("pl veth"))
+    n1 = len(read_pcap(pcap))
+
+    # -w: wait for all three (a reply comes seconds of wall time later; without it ping
+    # gives up two round-trip times after its last request)
+    r = ns("ping", "-n", "-c", "3", "-i", "1", "-w", "300", _cn_ip(1), timeout=600)
+    assert r.returncode == 0 and "3 received" in r.stdout, r.stdout + r.stderr
+    u = ns_socket(net.ns, socket.AF_INET, socket.SOCK_DGRAM, connect=(_cn_ip(2), 7))
+    u.settimeout(120)
+    u.send(b"hello roboy")
+    assert u.recv(100) == b"hello roboy"
+    u.close()
+    u = ns_socket(net.ns, socket.AF_INET, socket.SOCK_DGRAM, connect=(_cn_ip(2), 9))
+    u.settimeout(120)
+    u.send(b"anyone?")
+    with pytest.raises(ConnectionRefusedError):      # ICMP port unreachable from CN 2
+        u.recv(100)
+    u.close()
+
+    # a flood: datagrams to CN 2's echo port as fast as the socket takes them, for 20 s
+    u = ns_socket(net.ns, socket.AF_INET, socket.SOCK_DGRAM, connect=(_cn_ip(2), 7))
+    u.setblocking(False)
+    sent, t_end = 0, time.time() + 20
+    while time.time() < t_end:
+        try:
+            u.send(b"flood %d" % sent)
+            sent += 1
+        except (BlockingIOError, ConnectionRefusedError):
+            time.sleep(0.001)
+    u.close()
+    # until it has drained (the TAP's queue, LiteEth's two RX slots, CN 2's four-frame queue):
+    # the bridge's counters stand still over 8 cycles
+    m1 = kv(con.command("pl veth"))
+    for _ in range(60):
+        _cycles(sock, 8)
+        m2 = kv(con.command("pl veth"))
+        if (m2["to_segment"], m2["to_pc"]) == (m1["to_segment"], m1["to_pc"]):
+            break
+        m1 = m2
+    c1 = kv(cn1.command("pl veth"))
+    fr = read_pcap(pcap)[n1:]
+    d = {k: int(m1[k]) - int(m0[k]) for k in m1}
+    assert _cycle_timing(fr) == before, (before, _cycle_timing(fr))
+
+    cn_mac = {n: bytes([0x02, 0x52, 0x42, 0x59, 0x00, n]) for n in CNS}
+    kinds = {}
+    for f, soa, soc in _veth_frames(fr):
+        assert soa is not None and soa.data[20] == 0xFF, f"frame at {f.start}: not invited"
+        assert f.end < soc.start, f"frame at {f.start} runs into the SoC at {soc.start}"
+        src = f.data[6:12]
+        node = next((n for n, m in cn_mac.items() if m == src), None)
+        assert soa.data[21] == (node if node else 240), \
+            f"frame at {f.start} from {src.hex()} after a SoA inviting {soa.data[21]}"
+        kinds[(node, f.data[12:14].hex())] = kinds.get((node, f.data[12:14].hex()), 0) + 1
+    # ARP both ways (CN 1 and CN 2 were asked), 3 pings + their replies, 2 UDP + echo and
+    # unreachable, then the flood's part that got through
+    assert kinds.get((None, "0806"), 0) >= 2 and kinds.get((1, "0806"), 0) >= 1, kinds
+    assert kinds.get((1, "0800"), 0) >= 3 and kinds.get((2, "0800"), 0) >= 2, kinds
+    assert d["to_segment"] == sum(v for (n, _), v in kinds.items() if n is None), (d, kinds)
+    assert d["to_pc"] == sum(v for (n, _), v in kinds.items() if n), (d, kinds)
+    # throttled: at most one PC frame per cycle reached the segment, the rest was dropped in
+    # LiteEth's slots (hw_dropped) and counted; nothing was lost silently on the MN
+    cycles = sum(1 for f in fr if f.data[12:14] == b"\x88\xab" and f.data[14] == plf.MT_SOC)
+    assert d["to_segment"] <= cycles and d["hw_dropped"] > 0, (d, cycles, sent)
+    assert d["late"] == 0 and d["pc_busy"] == 0 and d["from_unknown"] == 0, d
+    # CN 1 answered every echo request that reached it, once (ping -w sends one a second
+    # until three replies are in)
+    def icmp(typ, src):
+        return sum(1 for f, _, _ in _veth_frames(fr) if f.data[12:14] == b"\x08\x00" and
+                   f.data[23] == 1 and f.data[34] == typ and (f.data[6:12] == cn_mac[1]) == src)
+    assert icmp(8, False) == icmp(0, True) == int(c1["icmp"]) - int(c0["icmp"]) >= 3, (c0, c1)
+    # the motor service went on: feedback still arrives every cycle
+    f1 = _feedback(sock, lambda f: True)
+    assert _feedback(sock, lambda f: f.cycle == f1.cycle + 1)
