@@ -27,6 +27,11 @@ for an infinitely fast PC, and what is measured is the MN's and the network's pa
   MN's counters for that flood.
 - ``host.sdo_read_cycles`` (median): an SDO read of a CN object through the MN's SDO gateway
   (request after a feedback datagram -> the first feedback after the result), in cycles.
+- virtual Ethernet (docs/host.md): ``host.veth_echo_cycles`` (median): a UDP echo from the
+  PC's own IP stack to CN 1 (192.168.100.1:7) through the MN's bridge and back, in SoCs
+  between sending and receiving it; ``host.soc_jitter_ns[host=veth_flood]`` during a flood of
+  such datagrams, ``host.veth_flood_to_segment`` (what the MN let onto the segment, at most
+  one per cycle) and ``host.veth_flood_dropped`` (dropped in LiteEth's slots and counted).
 
 Usage: .venv/bin/python bench/hostport.py [--cns 5] [--cycle-us 1000] [--cycles 40] [--smoke]
 (needs root: network namespace and TAP; uses the model tests/plnet_model.py builds,
@@ -218,6 +223,62 @@ def flood(sock, stop):
     return n
 
 
+def flooded(fn, sock, pcap, cycles, per_cycle_s):
+    """SoC jitter over ``cycles`` cycles while a thread runs fn(sock, stop) (a flood; it
+    returns how many it sent): (jitter ns, periods, sent). The socket is closed after."""
+    stop, sent = threading.Event(), []
+    th = threading.Thread(target=lambda: sent.append(fn(sock, stop)))
+    th.start()
+    try:
+        j, per = jitter_window(pcap, cycles, per_cycle_s * cycles + 60)
+    finally:
+        stop.set()
+        th.join()
+        sock.close()
+    return j, per, sent[0]
+
+
+VETH_PC_IP, VETH_CN1 = "192.168.100.254", ("192.168.100.1", 7)
+
+
+def veth_setup(ns):
+    """The PC on the CNs' subnet; the kernel's ARP retransmit stretched to the model's speed
+    (an ARP round trip is seconds of wall time)."""
+    for cmd in (["ip", "addr", "add", f"{VETH_PC_IP}/24", "dev", TAP],
+                ["sysctl", "-w", f"net.ipv4.neigh.{TAP}.retrans_time_ms=30000"]):
+        subprocess.run(["ip", "netns", "exec", ns, *cmd], check=True, capture_output=True)
+
+
+def veth_echoes(ns, pcap, n, timeout):
+    """SoCs between sending a UDP echo to CN 1 and receiving it, n times (the first one also
+    resolves CN 1's address: not counted)."""
+    u = ns_socket(ns, socket.AF_INET, socket.SOCK_DGRAM, connect=VETH_CN1)
+    u.settimeout(timeout)
+    out = []
+    try:
+        for k in range(n + 1):
+            n0 = len(read_pcap(pcap))
+            u.send(b"echo %d" % k)
+            while u.recv(100) != b"echo %d" % k:
+                pass
+            if k:
+                out.append(len(socs(pcap, n0)))
+    finally:
+        u.close()
+    return out
+
+
+def veth_flood(sock, stop):
+    n = 0
+    while not stop.is_set():
+        try:
+            sock.send(b"flood")
+            n += 1
+        except OSError:                              # the TAP's queue is full: go on
+            time.sleep(0.001)
+    return n
+
+
 def run(args, build, work):
     cns = list(range(1, args.cns + 1))
     targets = [(n, m) for n in cns for m in range(P.MOTORS)]
@@ -272,17 +333,8 @@ def run(args, build, work):
                 bench("host.sdo_read_cycles", statistics.median(sc), "cycles")
             before = kv(con.command("pl host", CMD_TIMEOUT_S))
             fsock = ns_socket(net.ns, socket.AF_INET, socket.SOCK_DGRAM, bind=("0.0.0.0", 0))
-            stop = threading.Event()
-            sent = []
-            th = threading.Thread(target=lambda: sent.append(flood(fsock, stop)))
-            th.start()
-            try:
-                j_flood, per = jitter_window(pcap, args.quiet, per_cycle_s * args.quiet + 60)
-            finally:
-                stop.set()
-                th.join()
-                fsock.close()
-            info(f"flood: {sent[0]} datagrams sent, SoC periods {per} clocks")
+            j_flood, per, sent = flooded(flood, fsock, pcap, args.quiet, per_cycle_s)
+            info(f"flood: {sent} datagrams sent, SoC periods {per} clocks")
             after = kv(con.command("pl host", CMD_TIMEOUT_S))
 
             def delta(*keys):
@@ -293,6 +345,18 @@ def run(args, build, work):
             bench("host.flood_rejected", delta(*P.REJECTS), "datagrams")
             if delta("accepted"):
                 raise Failed(f"the flood's malformed datagrams were accepted: {before} {after}")
+            veth_setup(net.ns)
+            ec = veth_echoes(net.ns, pcap, 2 if args.smoke else 5, per_cycle_s * 12 + 60)
+            bench("host.veth_echo_cycles", statistics.median(ec), "cycles")
+            vb = kv(con.command("pl veth", CMD_TIMEOUT_S))
+            fsock = ns_socket(net.ns, socket.AF_INET, socket.SOCK_DGRAM, connect=VETH_CN1)
+            fsock.setblocking(False)
+            j_veth, per, sent = flooded(veth_flood, fsock, pcap, args.quiet, per_cycle_s)
+            va = kv(con.command("pl veth", CMD_TIMEOUT_S))
+            info(f"veth flood: {sent} datagrams sent, SoC periods {per} clocks")
+            bench("host.soc_jitter_ns[host=veth_flood]", j_veth, "ns")
+            for name, key in (("to_segment", "to_segment"), ("dropped", "hw_dropped")):
+                bench(f"host.veth_flood_{name}", int(va[key]) - int(vb[key]), "frames")
             clocks = socs(pcap, 0)[-1]
             bench("host.plnet_clocks_per_s", clocks / (time.time() - w0), "clocks/s")
         except Exception as e:         # noqa: BLE001 - reported as a failed case

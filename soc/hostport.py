@@ -1,12 +1,17 @@
 """The MN's host port: a second Ethernet PHY with LiteEth's UDP/IP stack, apart from the
 POWERLINK segment (issue 15, docs/host.md "MN side").
 
-    PC --UDP--> LiteEthUDPIPCore (ARP, ICMP, IP, UDP) --+-- 1234: LiteEthEtherbone -> wishbone
-                                                       `-- 5005: HostMailbox -> firmware
+    PC --> LiteEth hybrid MAC --+-- for the MN's MAC: LiteEthUDPIPCore (ARP, ICMP, IP, UDP)
+                                |     +-- 1234: LiteEthEtherbone -> wishbone
+                                |     `-- 5005: HostMailbox -> firmware
+                                `-- for any other MAC (and broadcast): hostethmac slots ->
+                                      firmware (virtual Ethernet bridge, pl_veth_mn.c)
 
 Why a mailbox and not LiteEth's MAC for the CPU: the POWERLINK firmware polls its own MAC on
 the real-time path; the host port must cost it nothing while no datagram is there (one CSR
-read per loop), and ARP/IP/UDP in gateware means the CPU never sees a non-command frame.
+read per loop), and ARP/IP/UDP in gateware means the CPU never sees a frame for the MN that
+is not a command. The bridge's frames (for the CNs) wait in LiteEth's own slots until the MN's
+next async slot: one status read per cycle.
 
 The mailbox (HostMailbox) holds ONE received datagram until the firmware releases it; a
 datagram that arrives while it is full, or that is longer than the RX buffer, is dropped and

@@ -10,9 +10,10 @@ CFLAGS += -I$(FIRMWARE_DIRECTORY) -I. -DFW_VERSION='"$(FW_VERSION)"' -Wall -Werr
 # software, and code speed is cycle time there (the image stays far below the 64 KiB ROM).
 CFLAGS += -O2
 # ... except what is not on that path (console commands, the shell, the .cdc, the object
-# dictionary, the SDO server, PDO mapping: a few copies per frame at most): -Os keeps the
+# dictionary, the SDO server, PDO mapping, the virtual Ethernet host and bridge: a few copies
+# per frame at most, one frame per async slot): -Os keeps the
 # image well inside the 64 KiB ROM with every core in the build (docs/powerlink.md).
-SMALL_OBJECTS = pl_cmd.o cmd_sys.o shell.o myo.o lh.o od.o pl_cdc.o pl_sdo.o pl_pdo.o
+SMALL_OBJECTS = pl_cmd.o cmd_sys.o shell.o myo.o lh.o od.o pl_cdc.o pl_sdo.o pl_pdo.o pl_veth.o pl_veth_mn.o
 $(SMALL_OBJECTS): CFLAGS += -Os
 
 # Every .c file of the firmware folder is part of the image; a file for a core that a build

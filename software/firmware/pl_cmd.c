@@ -48,11 +48,12 @@ static int veth_show(void)
 {
 	if (pl.role == PL_ROLE_CN) {
 		const struct veth_stats *v = &veth_cn;
-		printf("rx=%u arp=%u icmp=%u udp_echo=%u unreachable=%u not_for_us=%u bad=%u "
-		       "unsupported=%u too_long=%u async_overrun=%u\n", (unsigned)v->rx,
-		       (unsigned)v->arp, (unsigned)v->icmp, (unsigned)v->udp_echo,
+		printf("rx=%u arp=%u icmp=%u udp_echo=%u etherbone=%u unreachable=%u "
+		       "not_for_us=%u bad=%u unsupported=%u too_long=%u eb_refused=%u "
+		       "async_overrun=%u\n", (unsigned)v->rx, (unsigned)v->arp,
+		       (unsigned)v->icmp, (unsigned)v->udp_echo, (unsigned)v->etherbone,
 		       (unsigned)v->unreachable, (unsigned)v->not_for_us, (unsigned)v->bad,
-		       (unsigned)v->unsupported, (unsigned)v->too_long,
+		       (unsigned)v->unsupported, (unsigned)v->too_long, (unsigned)v->eb_refused,
 		       (unsigned)pl.cnt.async_overrun);
 		return 0;
 	}

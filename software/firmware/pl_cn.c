@@ -64,6 +64,18 @@ static void veth_rx(const uint8_t *f, int len)
 		async_push(out, n);
 }
 
+/* Etherbone reads of the CN's own CSRs (LiteX's CommUDP / litex_server from the PC, through
+ * the MN's bridge): that region only, word-aligned - a read elsewhere could be a memory
+ * without a bus answer; writes never get here (pl_veth.c refuses them). */
+#define CN_CSR_SPAN 0x10000
+static int csr_read_hook(uint32_t addr, uint32_t *value)
+{
+	if (addr < (uint32_t)CSR_BASE || addr - (uint32_t)CSR_BASE >= CN_CSR_SPAN || (addr & 3))
+		return -1;
+	*value = *(volatile uint32_t *)(uintptr_t)addr;
+	return 0;
+}
+
 static uint64_t last_soc;
 static int32_t prev_position[PL_MOTORS];
 
@@ -159,6 +171,7 @@ void cn_start(uint8_t node_id)
 	memset(&veth_cn, 0, sizeof(veth_cn));
 	veth_cn_ip(node_id, veth_ip);
 	pl_eth_foreign = veth_rx;
+	veth_bus_read = csr_read_hook;
 	pl_set_state(ST_INIT);
 	od_init(node_id);
 	reset_app();

@@ -11,7 +11,11 @@
 #include "pl_veth.h"
 
 static uint16_t be16(const uint8_t *p) { return p[0] << 8 | p[1]; }
+static uint32_t be32(const uint8_t *p) { return (uint32_t)be16(p) << 16 | be16(p + 2); }
 static void put16(uint8_t *p, uint16_t v) { p[0] = v >> 8; p[1] = v; }
+static void put32(uint8_t *p, uint32_t v) { put16(p, v >> 16); put16(p + 2, v); }
+
+veth_read_fn veth_bus_read;
 
 /* RFC 1071 ones' complement sum of n bytes, folded (not inverted) */
 static uint32_t sum16(const uint8_t *p, int n, uint32_t s)
@@ -83,6 +87,72 @@ static int unreachable(const uint8_t *f, int hl, int tot, const uint8_t mac[6],
 	put16(m + 2, ~fold(sum16(m, 8 + quote, 0)));
 	st->unreachable++;
 	return 14 + 20 + 8 + quote;
+}
+
+/* Etherbone (the protocol of LiteX's LiteEthEtherbone; 32-bit addresses and data, both big-
+ * endian): the n-byte packet e -> its answer in r (at most room bytes); returns the answer's
+ * length or -1 (counted). A probe is answered with its probe-reply flag; each read record
+ * with a write record of the values to its return address, as LiteEth's own core does. */
+#define EB_MAGIC 0x4e6f
+static int etherbone(const uint8_t *e, int n, uint8_t *r, int room, struct veth_stats *st)
+{
+	if (n < 8 || be16(e) != EB_MAGIC || e[2] >> 4 != 1 || e[3] != 0x44) {
+		st->bad++;                   /* not version 1 with 32-bit addresses and data */
+		return -1;
+	}
+	if (n > room) {
+		st->too_long++;
+		return -1;
+	}
+	memset(r, 0, 8);
+	put16(r, EB_MAGIC);
+	r[3] = 0x44;
+	if (e[2] & 1) {                      /* probe: the same packet back, probe reply set */
+		memcpy(r + 8, e + 8, n - 8);
+		r[2] = 0x12;
+		st->etherbone++;
+		return n;
+	}
+	r[2] = 0x10;
+	int o = 8, w = 8;
+	while (o + 4 <= n) {
+		const uint8_t *h = e + o;
+		int wc = h[2], rc = h[3];
+		if (wc) {
+			st->eb_refused++;
+			return -1;
+		}
+		if (!rc) {                   /* an empty record (padding) */
+			o += 4;
+			continue;
+		}
+		if (o + 4 + 4 * (rc + 1) > n) {
+			st->bad++;
+			return -1;
+		}
+		if (w + 8 + 4 * rc > room) {
+			st->too_long++;
+			return -1;
+		}
+		uint8_t *a = r + w;
+		a[0] = 0;
+		a[1] = h[1];                 /* byte enable */
+		a[2] = rc;                   /* as many writes as there were reads */
+		a[3] = 0;
+		memcpy(a + 4, h + 4, 4);     /* to the read's return address */
+		for (int k = 0; k < rc; k++) {
+			uint32_t v;
+			if (!veth_bus_read || veth_bus_read(be32(h + 8 + 4 * k), &v)) {
+				st->eb_refused++;
+				return -1;
+			}
+			put32(a + 8 + 4 * k, v);
+		}
+		o += 4 + 4 * (rc + 1);
+		w += 8 + 4 * rc;
+	}
+	st->etherbone++;
+	return w;
 }
 
 static int arp(const uint8_t *f, int len, const uint8_t mac[6], const uint8_t ip[4],
@@ -171,21 +241,31 @@ static int ipv4(const uint8_t *f, int len, const uint8_t mac[6], const uint8_t i
 			st->bad++;
 			return 0;
 		}
-		if (be16(p + 2) != VETH_ECHO_PORT)
+		int dport = be16(p + 2), room = max - 14 - 20 - 8, m;
+		uint8_t *u = out + 14 + 20;      /* the answer's UDP header (ip_answer: no options) */
+		if (dport == VETH_ECHO_PORT) {
+			m = ulen - 8;
+			if (m > room) {
+				st->too_long++;
+				return 0;
+			}
+			memcpy(u + 8, p + 8, m);
+			st->udp_echo++;
+		} else if (dport == VETH_ETHERBONE_PORT && veth_bus_read) {
+			m = etherbone(p + 8, ulen - 8, u + 8, room, st);
+			if (m < 0)
+				return 0;
+		} else {
 			return unreachable(f, hl, tot, mac, ip, 3, out, max, st);
-		if (14 + 20 + ulen > max) {
-			st->too_long++;
-			return 0;
 		}
-		uint8_t *u = ip_answer(out, f, mac, ip, 17, ulen);
-		memcpy(u, p + 2, 2);             /* ports swapped */
+		ip_answer(out, f, mac, ip, 17, 8 + m);
+		put16(u, dport);                 /* ports swapped */
 		memcpy(u + 2, p, 2);
-		memcpy(u + 4, p + 4, ulen - 4);
+		put16(u + 4, 8 + m);
 		u[6] = u[7] = 0;
-		uint16_t c = ~udp_sum(ip, h + 12, u, ulen);
+		uint16_t c = ~udp_sum(ip, h + 12, u, 8 + m);
 		put16(u + 6, c ? c : 0xFFFF);    /* 0 means "no checksum" in IPv4 UDP */
-		st->udp_echo++;
-		return 14 + 20 + ulen;
+		return 14 + 20 + 8 + m;
 	}
 	return unreachable(f, hl, tot, mac, ip, 2, out, max, st);   /* protocol unreachable */
 }

@@ -1,7 +1,8 @@
 /* Virtual Ethernet (DS 301's legacy Ethernet in the asynchronous phase; docs/host.md).
  *
  * CN: ordinary Ethernet frames for its MAC (or broadcast) are answered by a minimal IPv4 host
- * (veth_answer: ARP, ICMP echo, UDP echo on port 7, ICMP unreachable for anything else); the
+ * (veth_answer: ARP, ICMP echo, UDP echo on port 7, Etherbone reads on 1234, ICMP unreachable
+ * for anything else); the
  * answer waits in the CN's async queue until the MN invites it (RS in its PRes).
  * MN with a host port: a bridge between the host port (LiteEth's MAC beside its UDP/IP core,
  * frames not for the MN's own MAC) and the POWERLINK segment, one frame per async slot. */
@@ -10,6 +11,7 @@
 #include <stdint.h>
 
 #define VETH_ECHO_PORT 7        /* RFC 862 */
+#define VETH_ETHERBONE_PORT 1234 /* LiteX's litex_server --udp / CommUDP default */
 
 /* What the CN's IPv4 host did with the frames it was given (console `pl veth`). */
 struct veth_stats {
@@ -19,7 +21,15 @@ struct veth_stats {
 	uint32_t bad;           /* broken header, length or checksum */
 	uint32_t unsupported;   /* other EtherType, ARP operation, ICMP type, IP fragment */
 	uint32_t too_long;      /* the answer would be longer than max: not sent */
+	uint32_t etherbone;     /* Etherbone probes and read packets answered */
+	uint32_t eb_refused;    /* Etherbone writes, or reads the bus hook refused: no answer */
 };
+
+/* Etherbone reads go through this hook (0: *value read, -1: refused); without one, UDP 1234
+ * is a closed port like any other. Writes are always refused: a PC moves a motor only through
+ * the MN's motor service and its watchdog, never by a register write to a CN. */
+typedef int (*veth_read_fn)(uint32_t addr, uint32_t *value);
+extern veth_read_fn veth_bus_read;
 
 /* IPv4 address of CN node_id: 192.168.100.<node_id> (DS 301's default, in IdentResponse). */
 void veth_cn_ip(uint8_t node_id, uint8_t ip[4]);

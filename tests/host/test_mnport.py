@@ -369,6 +369,19 @@ def _cn_ip(node):
     return f"192.168.100.{node}"
 
 
+def _veth_pc(net):
+    """The PC (the namespace) on the CNs' subnet; returns a runner of commands in it."""
+    def ns(*args, **kw):
+        return subprocess.run(["ip", "netns", "exec", net.ns, *args], capture_output=True,
+                              text=True, **kw)
+    r = ns("ip", "addr", "add", f"{PC_VETH_IP}/24", "dev", TAP)
+    assert r.returncode == 0 or "File exists" in r.stderr, r.stderr
+    # the model runs ~2000x slower than real time: an ARP round trip (4-5 POWERLINK cycles)
+    # is seconds of wall time, the kernel's 1 s retransmit would give up before it
+    ns("sysctl", "-w", f"net.ipv4.neigh.{TAP}.retrans_time_ms=30000").check_returncode()
+    return ns
+
+
 def _veth_frames(frames):
     """Every non-POWERLINK frame of a capture slice with the SoA before it and the SoC after
     it: (frame, soa, next_soc)."""
@@ -395,13 +408,7 @@ def test_virtual_ethernet_ping_and_udp_reach_the_cns_in_the_async_phase(mn):
     under a flood of datagrams from the PC, which the MN throttles and counts."""
     net, con, sock, pcap, build = mn
 
-    def ns(*args, **kw):
-        return subprocess.run(["ip", "netns", "exec", net.ns, *args], capture_output=True,
-                              text=True, **kw)
-    ns("ip", "addr", "add", f"{PC_VETH_IP}/24", "dev", TAP).check_returncode()
-    # the model runs ~2000x slower than real time: an ARP round trip (4-5 POWERLINK cycles)
-    # is seconds of wall time, the kernel's 1 s retransmit would give up before it
-    ns("sysctl", "-w", f"net.ipv4.neigh.{TAP}.retrans_time_ms=30000").check_returncode()
+    ns = _veth_pc(net)
     n0 = len(read_pcap(pcap))
     _cycles(sock, 3)
     before = _cycle_timing(read_pcap(pcap)[n0:])
@@ -480,3 +487,42 @@ def test_virtual_ethernet_ping_and_udp_reach_the_cns_in_the_async_phase(mn):
     # the motor service went on: feedback still arrives every cycle
     f1 = _feedback(sock, lambda f: True)
     assert _feedback(sock, lambda f: f.cycle == f1.cycle + 1)
+
+
+_COMMUDP = """
+import sys
+from litex.tools.remote.comm_udp import CommUDP
+c = CommUDP(sys.argv[1], 1234, csr_csv=sys.argv[2], timeout=60)
+c.open()                                   # LiteX's probe: answered with the probe reply
+before = c.regs.ctrl_scratch.read()
+c.regs.ctrl_scratch.write(0xDEADBEEF)      # refused by the CN: writes never
+after = c.regs.ctrl_scratch.read()
+print(hex(before), hex(after), hex(c.regs.pl_cn_ctrl.read()))
+c.close()
+"""
+
+
+def test_litex_etherbone_reads_a_cn_register_through_the_bridge(mn):
+    """LiteX's own Etherbone client (CommUDP, what litex_server --udp runs) in the PC's
+    namespace reads CN 1's CSRs at 192.168.100.1 through the MN's bridge, in the async phase:
+    ctrl_scratch is LiteX's reset value, pl_cn_ctrl holds its node id and the assist's enable;
+    a write is refused by the CN (counted, the register unchanged)."""
+    net, con, sock, pcap, build = mn
+    ns = _veth_pc(net)
+    cn1 = _Console(net.ns, PORT + 1)
+    c0 = kv(cn1.command("pl veth"))
+    n0 = len(read_pcap(pcap))
+    r = ns(sys.executable, "-c", _COMMUDP, _cn_ip(1), os.path.join(build, "cn", "csr.csv"),
+           timeout=900)
+    assert r.returncode == 0, r.stdout + r.stderr
+    before, after, ctrl = (int(v, 16) for v in r.stdout.split())
+    assert before == after == 0x12345678, r.stdout
+    # pl_cn_ctrl: enable (bit 0) and node id 1 (cores/powerlink/assist_regs.py)
+    from cores.powerlink.assist_regs import cn_assist_regs
+    lsb = {f.name: at for f, at in cn_assist_regs()["ctrl"].offsets()}
+    assert (ctrl >> lsb["enable"]) & 1 == 1 and (ctrl >> lsb["node_id"]) & 0xFF == 1, hex(ctrl)
+    c1 = kv(cn1.command("pl veth"))
+    assert int(c1["etherbone"]) - int(c0["etherbone"]) == 4        # probe + three reads
+    assert int(c1["eb_refused"]) - int(c0["eb_refused"]) == 1      # the write
+    for f, soa, soc in _veth_frames(read_pcap(pcap)[n0:]):
+        assert soa is not None and soa.data[20] == 0xFF and f.end < soc.start, f.start

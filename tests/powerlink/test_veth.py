@@ -1,9 +1,11 @@
 """The CN's virtual Ethernet host (software/firmware/pl_veth.c veth_answer), compiled for this
 machine with gcc and called through ctypes: ARP (RFC 826), ICMP echo (RFC 792), UDP echo
-(RFC 862), destination unreachable for the rest; every rejection counted under its reason.
-The answers are checked by an independent peer, tshark's dissectors (checksums verified,
-request/response matched), bit-exact where the RFC fixes every byte, and on thousands of
-random and mutated frames (never a write beyond the buffer, every answer well-formed).
+(RFC 862), Etherbone reads (UDP 1234), destination unreachable for the rest; every rejection
+counted under its reason. The answers are checked by independent peers - tshark's dissectors
+(checksums verified, request/response matched), LiteX's own Etherbone codec
+(litex.tools.remote.etherbone, what litex_server and CommUDP use) - bit-exact where the RFC
+fixes every byte, and on thousands of random and mutated frames (never a write beyond the
+buffer, every answer well-formed).
 """
 import ctypes
 import os
@@ -24,7 +26,9 @@ PC_IP = bytes([192, 168, 100, 254])
 MAX = 14 + 300                              # the CN's async frame: 14 + its MTU (PL_CN_MTU)
 N_FUZZ = 3000
 FIELDS = ("rx", "arp", "icmp", "udp_echo", "unreachable", "not_for_us", "bad", "unsupported",
-          "too_long")
+          "too_long", "etherbone", "eb_refused")
+CSR_BASE = 0xF0000000                       # the CN's CSR region: what its bus hook reads
+_READ_FN = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_uint32, ctypes.POINTER(ctypes.c_uint32))
 
 
 class _Stats(ctypes.Structure):
@@ -227,3 +231,90 @@ def test_fuzz_never_overruns_and_every_answer_is_well_formed(lib, tmp_path):
     rows = _tshark(answers, tmp_path, "_ws.malformed", "_ws.expert.severity")
     bad = [i for i, r in enumerate(rows) if r[0] or "8388608" in r[1].split(",")]  # error
     assert not bad, [answers[i].hex() for i in bad[:3]]
+
+
+@pytest.fixture
+def bus(lib):
+    """A fake CSR bus behind the Etherbone hook: reads of CSR_BASE.. give addr ^ 0x5A5A5A5A,
+    anything else is refused (as the CN's hook refuses non-CSR addresses)."""
+    seen = []
+
+    def read(addr, value):
+        seen.append(addr)
+        if not CSR_BASE <= addr < CSR_BASE + 0x10000 or addr & 3:
+            return -1
+        value[0] = addr ^ 0x5A5A5A5A
+        return 0
+    fn = _READ_FN(read)
+    hook = ctypes.c_void_p.in_dll(lib, "veth_bus_read")
+    hook.value = ctypes.cast(fn, ctypes.c_void_p).value
+    yield seen
+    hook.value = None
+
+
+def _eb(records=(), probe=False):
+    from litex.tools.remote.etherbone import EtherbonePacket
+    pkt = EtherbonePacket(32)
+    pkt.pf = int(probe)
+    pkt.records = list(records)
+    pkt.encode()
+    return bytes(pkt.bytes) + (bytes(4) if probe else b"")
+
+
+def _eb_reads(addrs, ret):
+    from litex.tools.remote.etherbone import EtherboneReads, EtherboneRecord
+    r = EtherboneRecord(addr_size=4)
+    r.reads = EtherboneReads(addr_size=4, base_ret_addr=ret, addrs=list(addrs))
+    r.rcount = len(addrs)
+    return r
+
+
+def _eb_decode(frame):
+    from litex.tools.remote.etherbone import EtherbonePacket
+    pkt = EtherbonePacket(32, frame[42:])
+    pkt.decode()
+    return pkt
+
+
+def test_etherbone_reads_come_back_as_litex_decodes_them(lib, bus, tmp_path):
+    h = Host(lib)
+    addrs = [CSR_BASE + 4 * k for k in (0, 1, 0x300, 0x3FFF)]
+    req = eth(ipv4(udp(_eb([_eb_reads(addrs, 0x1234)]), 1234, sport=1234), 17), 0x0800)
+    rep = h.answer(req)
+    assert struct.unpack(">HH", rep[34:38]) == (1234, 1234)
+    pkt = _eb_decode(rep)
+    assert (pkt.magic, pkt.version, pkt.pr, pkt.pf) == (0x4E6F, 1, 0, 0)
+    (rec,) = pkt.records
+    assert (rec.wcount, rec.rcount, rec.writes.base_addr) == (4, 0, 0x1234)
+    assert rec.writes.get_datas() == [a ^ 0x5A5A5A5A for a in addrs]
+    probe = h.answer(eth(ipv4(udp(_eb(probe=True), 1234), 17), 0x0800))
+    assert _eb_decode(probe).pr == 1                  # what CommUDP.probe asserts
+    rows = _tshark([rep, probe], tmp_path, "udp.checksum.status", "_ws.malformed")
+    assert rows == [["1", ""], ["1", ""]], rows
+    assert h.counts()["etherbone"] == 2 and bus == addrs
+
+
+def test_etherbone_writes_and_foreign_addresses_are_refused(lib, bus):
+    from litex.tools.remote.etherbone import EtherboneRecord, EtherboneWrites
+    w = EtherboneRecord(addr_size=4)
+    w.writes = EtherboneWrites(addr_size=4, base_addr=CSR_BASE, datas=[1])
+    w.wcount = 1
+    h = Host(lib)
+    for payload in (_eb([w]),                                   # a write: never
+                    _eb([_eb_reads([CSR_BASE, 0x40000000], 1)]),  # SRAM: not the CSRs
+                    _eb([_eb_reads([CSR_BASE + 2], 1)])):        # unaligned
+        assert h.answer(eth(ipv4(udp(payload, 1234), 17), 0x0800)) == b""
+    assert h.counts()["eb_refused"] == 3
+    bad = bytearray(_eb([_eb_reads([CSR_BASE], 1)]))
+    bad[0] ^= 1                                                 # magic
+    assert h.answer(eth(ipv4(udp(bytes(bad), 1234), 17), 0x0800)) == b""
+    long = _eb([_eb_reads([CSR_BASE + 4 * k for k in range(70)], 1)])   # answer > MTU
+    assert h.answer(eth(ipv4(udp(long, 1234), 17), 0x0800)) == b""
+    c = h.counts()
+    assert (c["bad"], c["too_long"], c["etherbone"]) == (1, 1, 0), c
+
+
+def test_without_the_bus_hook_etherbone_is_a_closed_port(lib):
+    h = Host(lib)
+    rep = h.answer(eth(ipv4(udp(_eb(probe=True), 1234), 17), 0x0800))
+    assert rep[34:36] == b"\x03\x03" and h.counts()["unreachable"] == 1
