@@ -60,8 +60,14 @@ static void veth_rx(const uint8_t *f, int len)
 	if (pl.nmt == ST_NOT_ACTIVE || pl.nmt == ST_BASIC_ETH || pl.nmt == ST_STOPPED)
 		return;
 	int n = veth_answer(f, len, pl_mac, veth_ip, out, sizeof(out), &veth_cn);
-	if (n)
-		async_push(out, n);
+	if (!n)
+		return;
+	if (async_len >= PL_ASYNC_QUEUE - 1) {
+		pl.cnt.async_overrun++;   /* the last entry stays free for the SDO server: a
+					   * flood from the PC never crowds out the MN's SDO */
+		return;
+	}
+	async_push(out, n);
 }
 
 /* Etherbone reads of the CN's own CSRs (LiteX's CommUDP / litex_server from the PC, through
