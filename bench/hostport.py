@@ -244,7 +244,7 @@ VETH_PC_IP, VETH_CN1 = "192.168.100.254", ("192.168.100.1", 7)
 def veth_setup(ns):
     """The PC on the CNs' subnet; the kernel's ARP retransmit stretched to the model's speed
     (an ARP round trip is seconds of wall time)."""
-    for cmd in (["ip", "addr", "add", f"{VETH_PC_IP}/24", "dev", TAP],
+    for cmd in (["ip", "addr", "replace", f"{VETH_PC_IP}/24", "dev", TAP],
                 ["sysctl", "-w", f"net.ipv4.neigh.{TAP}.retrans_time_ms=30000"]):
         subprocess.run(["ip", "netns", "exec", ns, *cmd], check=True, capture_output=True)
 

@@ -374,8 +374,7 @@ def _veth_pc(net):
     def ns(*args, **kw):
         return subprocess.run(["ip", "netns", "exec", net.ns, *args], capture_output=True,
                               text=True, **kw)
-    r = ns("ip", "addr", "add", f"{PC_VETH_IP}/24", "dev", TAP)
-    assert r.returncode == 0 or "File exists" in r.stderr, r.stderr
+    ns("ip", "addr", "replace", f"{PC_VETH_IP}/24", "dev", TAP).check_returncode()  # idempotent
     # the model runs ~2000x slower than real time: an ARP round trip (4-5 POWERLINK cycles)
     # is seconds of wall time, the kernel's 1 s retransmit would give up before it
     ns("sysctl", "-w", f"net.ipv4.neigh.{TAP}.retrans_time_ms=30000").check_returncode()
@@ -478,12 +477,15 @@ def test_virtual_ethernet_ping_and_udp_reach_the_cns_in_the_async_phase(mn):
     cycles = sum(1 for f in fr if f.data[12:14] == b"\x88\xab" and f.data[14] == plf.MT_SOC)
     assert d["to_segment"] <= cycles and d["hw_dropped"] > 0, (d, cycles, sent)
     assert d["late"] == 0 and d["pc_busy"] == 0 and d["from_unknown"] == 0, d
-    # CN 1 answered every echo request that reached it, once (ping -w sends one a second
-    # until three replies are in)
+    # every echo reply on the wire is one CN 1 built for a request it got (ping -w sends one
+    # a second until three replies are in; a built answer that finds CN 1's async queue full
+    # is dropped and counted, async_overrun, and a request can be lost in its RX slots)
     def icmp(typ, src):
         return sum(1 for f, _, _ in _veth_frames(fr) if f.data[12:14] == b"\x08\x00" and
                    f.data[23] == 1 and f.data[34] == typ and (f.data[6:12] == cn_mac[1]) == src)
-    assert icmp(8, False) == icmp(0, True) == int(c1["icmp"]) - int(c0["icmp"]) >= 3, (c0, c1)
+    built = int(c1["icmp"]) - int(c0["icmp"])
+    assert 3 <= icmp(0, True) <= built <= icmp(8, False), (icmp(0, True), built, icmp(8, False))
+    assert built - icmp(0, True) <= int(c1["async_overrun"]) - int(c0["async_overrun"]), (c0, c1)
     # the motor service went on: feedback still arrives every cycle
     f1 = _feedback(sock, lambda f: True)
     assert _feedback(sock, lambda f: f.cycle == f1.cycle + 1)
