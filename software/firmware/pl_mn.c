@@ -433,33 +433,29 @@ static void plan_async(void)
 	uint8_t svid = SV_NONE, target = 0;
 	int own = 0;
 	struct mn_cn *sel = 0;
+	/* a PC frame (host port builds) takes every other slot while the CNs need them, any free
+	 * one otherwise: the boot, SDO and the CNs' answers keep half of the slots under a flood
+	 * from the PC */
+	int veth = 0, veth_first = 0;
 #ifdef CSR_HOSTETHMAC_BASE
-	/* a PC frame takes every other slot while the CNs need them, any free one otherwise:
-	 * the boot, SDO and the CNs' answers keep half of the slots under a flood from the PC */
 	static int veth_last;
-	int veth = veth_mn_ready();
-	if (veth && !veth_last) {
-		veth_last = 1;
-		mn.st.veth_slots++;
-		plan.sel = 0;
-		plan.own = OWN_VETH;
-		plan.svid = SV_UNSPEC;        /* the MN invites itself */
-		plan.target = PL_NODE_MN;
-		return;
-	}
+	veth = veth_mn_ready();
+	veth_first = veth && !veth_last;
 	veth_last = 0;
 #endif
-	for (int k = 0; k < mn.ncns && !sel; k++) {
-		struct mn_cn *c = &mn.cn[(rr + k) % mn.ncns];
-		struct cdc_xfer x;
-		if (c->step == CN_SDO && !c->sdo_cmd &&
-		    cdc_transfer(c->id, mn.cycle_us, c->cfg_k, &x))
-			/* boot step: its configuration, one transfer after the other */
-			sdo_begin(c, x.write, x.index, x.sub, x.value, x.size);
-		if (async_for(c, &svid, &own))
-			sel = c;
+	if (!veth_first) {
+		for (int k = 0; k < mn.ncns && !sel; k++) {
+			struct mn_cn *c = &mn.cn[(rr + k) % mn.ncns];
+			struct cdc_xfer x;
+			if (c->step == CN_SDO && !c->sdo_cmd &&
+			    cdc_transfer(c->id, mn.cycle_us, c->cfg_k, &x))
+				/* boot step: its configuration, one transfer after the other */
+				sdo_begin(c, x.write, x.index, x.sub, x.value, x.size);
+			if (async_for(c, &svid, &own))
+				sel = c;
+		}
+		rr++;
 	}
-	rr++;
 	if (sel && !own) {
 		target = sel->id;
 		sel->invited = svid;          /* its answer to 255 is taken from it alone */
@@ -469,15 +465,15 @@ static void plan_async(void)
 		svid = SV_UNSPEC;             /* the MN invites itself */
 		target = PL_NODE_MN;
 	}
-#ifdef CSR_HOSTETHMAC_BASE
 	if (!sel && veth) {
+#ifdef CSR_HOSTETHMAC_BASE
 		veth_last = 1;
+#endif
 		mn.st.veth_slots++;
 		own = OWN_VETH;
-		svid = SV_UNSPEC;
+		svid = SV_UNSPEC;             /* the MN invites itself */
 		target = PL_NODE_MN;
 	}
-#endif
 	plan.sel = sel;
 	plan.own = own;
 	plan.svid = svid;
