@@ -40,6 +40,7 @@ import re
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -277,8 +278,18 @@ def main():
             print(f"[bench] --smoke: reusing {build}", file=sys.stderr)
         else:
             # a cold compile (issue 14's sim.build_s[config=plnet]): the model's C++ is removed
+            # and compiled with an empty ccache (the tests' build may hold the same objects)
             shutil.rmtree(os.path.join(build, "gateware", "obj_dir"), ignore_errors=True)
-            plnet.build(build, n_cns=N, port=PORT, log=lambda m: print(m, file=sys.stderr))
+            old = os.environ.get("ROBOY_CCACHE_DIR")
+            with tempfile.TemporaryDirectory(prefix="roboy-bench-ccache-") as cache:
+                os.environ["ROBOY_CCACHE_DIR"] = cache
+                try:
+                    plnet.build(build, n_cns=N, port=PORT,
+                                log=lambda m: print(m, file=sys.stderr))
+                finally:
+                    os.environ.pop("ROBOY_CCACHE_DIR", None)
+                    if old is not None:
+                        os.environ["ROBOY_CCACHE_DIR"] = old
             bench("sim.build_s[config=plnet]", time.time() - t0, "s")
     except Exception as e:             # noqa: BLE001 - reported, nothing to run
         bench_fail("plnet.build", f"{type(e).__name__}: {e}")

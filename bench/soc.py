@@ -19,6 +19,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from soc.base import REPO  # noqa: E402
 from soc.console import SimConsole  # noqa: E402
+from sim import ccache  # noqa: E402
 from targets import sim  # noqa: E402
 
 SIM_CYCLES = 10_000_000
@@ -80,15 +81,31 @@ def boot_and_rate(out, tag, cycles):
     bench(f"sim.realtime_ratio{tag}", f"{rate / 50e6:.4f}", "ratio_to_50MHz")
 
 
-def sim_figures(tag, cfg):
+def sim_figures(tag, cfg, repeat=False):
+    """Cold build (an empty ccache: what a clean clone's first build costs), boot, cycles/s;
+    ``repeat``: then the same build into a second folder with that cache filled (what each
+    further build of a `make test` costs: sim.build_s[...,ccache=warm])."""
     cold = tempfile.mkdtemp(prefix=f"roboy-bench-sim-{tag}-")
+    cache = tempfile.mkdtemp(prefix="roboy-bench-ccache-")
+    old = os.environ.get("ROBOY_CCACHE_DIR")
+    os.environ["ROBOY_CCACHE_DIR"] = cache
     try:
         t0 = time.time()
         sim.build(cold, log=quiet, **cfg)         # includes picolibc, BIOS libs, Verilator
         bench(f"sim.build_s{_sfx(tag)}", f"{time.time() - t0:.1f}", "s")
+        if repeat and ccache.enabled():
+            again = os.path.join(cold, "again")
+            t0 = time.time()
+            sim.build(again, log=quiet, **cfg)
+            bench(f"sim.build_s{_sfx(tag + ',ccache=warm')}", f"{time.time() - t0:.1f}", "s")
         boot_and_rate(cold, _sfx(tag), SIM_CYCLES)
     finally:
+        if old is None:
+            os.environ.pop("ROBOY_CCACHE_DIR", None)
+        else:
+            os.environ["ROBOY_CCACHE_DIR"] = old
         shutil.rmtree(cold, ignore_errors=True)
+        shutil.rmtree(cache, ignore_errors=True)
 
 
 def smoke_figures():
@@ -137,7 +154,7 @@ def main(argv=None):
     if args.smoke:
         cases = [("sim[smoke]", smoke_figures)]
     else:
-        cases = [(f"sim[{tag}]", lambda tag=tag, cfg=cfg: sim_figures(tag, cfg))
+        cases = [(f"sim[{tag}]", lambda tag=tag, cfg=cfg: sim_figures(tag, cfg, tag == "config=full"))
                  for tag, cfg in CONFIGS.items()] + [("de10nano", de10nano_figures)]
     try:
         failed = run_cases(cases)

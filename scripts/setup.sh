@@ -13,6 +13,8 @@ APT_PKGS=(verilator gcc-riscv64-unknown-elf binutils-riscv64-unknown-elf libeven
 # ping: the PC's own IP stack pinging a CN through the MN's virtual Ethernet bridge
 # (tests/host/test_mnport.py)
 APT_PKGS+=(iputils-ping)
+# ccache: the builds of one `make test` share their C/C++ objects (sim/ccache.py)
+APT_PKGS+=(ccache)
 # The PC side's ROS 1 node (software/host/ros.py; docs/host.md "PC side"): Debian's own ROS 1
 # (Noetic-era, for the system python3): roscore + rospy + the message packages and tf2.
 # ~125 packages, 22.5 MB download, ~235 MB on disk, ~25 s to install.
@@ -39,7 +41,7 @@ if [ ${#need_apt[@]} -gt 0 ]; then
     || { echo "[setup] ERROR: apt-get could not install: ${need_apt[*]}" >&2; exit 1; }
 fi
 
-for tool in verilator riscv64-unknown-elf-gcc iverilog tshark chromium chromedriver npm roscore ping; do
+for tool in verilator riscv64-unknown-elf-gcc iverilog tshark chromium chromedriver npm roscore ping ccache; do
   command -v "$tool" >/dev/null || { echo "[setup] ERROR: '$tool' missing after apt install" >&2; exit 1; }
 done
 

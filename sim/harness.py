@@ -9,6 +9,7 @@ from pathlib import Path
 
 from amaranth.hdl import Signal
 
+from sim import ccache
 from sim.buildlock import build_lock
 
 __all__ = ["ROOT", "verilate", "power_on_reset"]
@@ -39,7 +40,7 @@ def _compile(d, exe, top, v, cpp, log):
                         "--x-assign", "fast", "--x-initial", "fast",
                         "--top-module", top, f"{top}.v", "harness.cpp",
                         "-MAKEFLAGS", "OPT_FAST=-O2 OPT_SLOW=-O1", "-o", f"V{top}"],
-                       cwd=d, capture_output=True, text=True)
+                       cwd=d, capture_output=True, text=True, env=ccache.env(d))
     if r.returncode:
         raise RuntimeError(f"verilator failed building {d} (exit {r.returncode}):\n"
                            f"{r.stderr[-3000:]}")

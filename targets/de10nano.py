@@ -29,6 +29,7 @@ from soc.quiet import build_log
 from soc.quartus import RX_CAPTURE, drop_litex_eth_clocks, qsf_commands, sdc_commands, top_ports
 from soc.rmii_capture import CAPTURE_DOMAIN, capture_rx
 from soc.base import BOARD_ROM_SIZE, SYS_CLK_HZ, RoboySoC, add_firmware, finish_build
+from sim.ccache import cached_compiles
 from targets.de10nano_platform import Platform
 
 __all__ = ["DE10NanoRoboySoC", "build", "POWERLINK_ROLES"]
@@ -189,6 +190,7 @@ def _board_rows(platform):
     return rows
 
 
+@cached_compiles
 def build(out_dir, plan, uart_baudrate=115200, run_quartus=None, log=print, verbose=False,
           powerlink=None):
     """Generate the Quartus project and firmware; run Quartus only if it is installed.

@@ -42,6 +42,7 @@ from soc.hostport import SIM_PC_IP, add_host_port
 from soc.powerlink import MN_SLOTS, RMII_LINK, add_cn, add_mn, add_node_strap
 from soc.quiet import build_log
 from sim.buildlock import locked_build
+from sim.ccache import cached_compiles
 from targets.sim import SIM_MODULES, add_virtual_myocontrol, compile_model, run_folder
 
 __all__ = ["build", "run", "MAX_CNS", "HUB_DELAY"]
@@ -182,6 +183,7 @@ def _build_cn(out_dir, assist, log, verbose):
 
 
 @locked_build
+@cached_compiles
 def build(out_dir, n_cns=5, assist=True, port=2400, max_cycles=0, log=print, verbose=False,
           trace=False):
     """Generate the CN and MN SoCs, compile their firmware and the one Verilator model.

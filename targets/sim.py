@@ -31,6 +31,7 @@ import soc  # noqa: F401  (PATH setup)
 from soc.base import REPO
 from soc.quiet import build_log
 from sim.buildlock import locked_build
+from sim.ccache import cached_compiles
 from soc.base import ETH_RX_SLOTS, REPO, SYS_CLK_HZ, RoboySoC, add_firmware, finish_build
 
 __all__ = ["SimRoboySoC", "build", "run", "gateware_dir"]
@@ -240,6 +241,7 @@ def write_lighthouse_scene(out_dir, sensors, duration_s=0.5):
 
 
 @locked_build
+@cached_compiles
 def build(out_dir, uart_port=2345, max_cycles=0, log=print, opt_level="O3", verbose=False,
           ethernet=False, spi_buses=1, boards_per_bus=2, sensors=0, trace=False, opt_fast=None):
     """Generate the SoC, compile BIOS + firmware, and (if sources changed) the Verilator model

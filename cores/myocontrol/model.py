@@ -151,37 +151,61 @@ class Plant(wiring.Component):
         })
 
     def elaborate(self, platform):
+        # Why the products are registered: the plant steps once per ``step_cycles`` clocks, but
+        # combinational products are evaluated by Verilator on every clock (>64-bit ones with
+        # its slow wide-word helpers), 60 boards in the POWERLINK model.  Each product of a
+        # state is therefore kept in a register computed from the state's next value in the
+        # step's cycle, so that between steps only the pwm * k_pwm term changes; every
+        # output still equals the same function of the current state (bit-exact with
+        # :class:`PlantModel`, checked by the tests).
         m = Module()
         p = self.p
         timer = Signal(range(p.step_cycles))
         xm, vm, xl, vl = self.xm, self.vm, self.xl, self.vl
 
+        def prod(v, k):
+            # v * k >> 16 for a PlantParams constant k; k = 0 (no tendon, no load damping in
+            # THESIS_PLANT) folded away instead of a multiplier by zero
+            if k == 0:
+                return Const(0, signed(2))
+            return (v * k) >> 16
+
+        damp = Signal(signed(64))       # vm * k_damp >> 16 of the current vm
+        fs = Signal(signed(64))         # spring force of the current stretch
+        ldamp = Signal(signed(64))      # vl * l_damp >> 16 of the current vl
+        stretch = Signal(signed(64))    # xm - xl
+        vel = Signal(signed(16))
+
         drive = Signal(signed(64))
-        m.d.comb += drive.eq(self.pwm * p.k_pwm - ((vm * p.k_damp) >> 16))
-        stretch = Signal(signed(64))
-        m.d.comb += stretch.eq(xm - xl)
-        fs = Signal(signed(64))
-        m.d.comb += fs.eq((Mux(stretch < 0, 0, stretch) * p.k_spring) >> 16)
+        m.d.comb += drive.eq(self.pwm * p.k_pwm - damp)
         vm_n = Signal(signed(48))
         m.d.comb += vm_n.eq(vm + ((drive - fs) >> p.j_shift))
-        vl_n = Signal(signed(48))
-        m.d.comb += vl_n.eq(vl + ((fs - ((vl * p.l_damp) >> 16) - p.f_load) >> p.l_shift))
-        xl_n = Signal(signed(64))
-        m.d.comb += xl_n.eq(xl + vl_n)
+        xm_n = Signal(signed(64))
+        m.d.comb += xm_n.eq(xm + vm_n)
+        vl_a = Signal(signed(48))
+        m.d.comb += vl_a.eq(vl + ((fs - ldamp - p.f_load) >> p.l_shift))
+        xl_a = Signal(signed(64))
+        m.d.comb += xl_a.eq(xl + vl_a)
+        rest = xl_a < 0
+        xl_n = Mux(rest, 0, xl_a)
+        vl_n = Mux(rest, 0, vl_a)
+        st_n = Signal(signed(64))
+        m.d.comb += st_n.eq(xm_n - xl_n)
 
         m.d.comb += self.stepped.eq(timer == p.step_cycles - 1)
         with m.If(self.stepped):
-            m.d.sync += [timer.eq(0), vm.eq(vm_n), xm.eq(xm + vm_n)]
-            with m.If(xl_n < 0):
-                m.d.sync += [xl.eq(0), vl.eq(0)]
-            with m.Else():
-                m.d.sync += [xl.eq(xl_n), vl.eq(vl_n)]
+            m.d.sync += [timer.eq(0), vm.eq(vm_n), xm.eq(xm_n), xl.eq(xl_n), vl.eq(vl_n),
+                         stretch.eq(st_n),
+                         damp.eq(prod(vm_n, p.k_damp)),
+                         fs.eq(prod(Mux(st_n < 0, 0, st_n), p.k_spring)),
+                         ldamp.eq(prod(vl_n, p.l_damp)),
+                         vel.eq(_sat_hw(prod(vm_n, p.vel_gain), 16))]
         with m.Else():
             m.d.sync += timer.eq(timer + 1)
 
         m.d.comb += [
             self.position.eq(xm >> 16),
-            self.velocity.eq(_sat_hw((vm * p.vel_gain) >> 16, 16)),
+            self.velocity.eq(vel),
             self.current.eq(_sat_hw(drive >> p.cur_shift, 16)),
             self.displacement.eq(_sat_hw(stretch >> (16 + p.disp_shift), 15)),
             self.load_position.eq(xl >> 16),

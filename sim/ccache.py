@@ -1,0 +1,73 @@
+"""ccache for the C and C++ compiles of a build (LiteX's software, Verilator's models).
+
+Why: a cold `make test` builds eight LiteX SoCs, and each compiles the same picolibc, LiteX
+BIOS libraries and sim modules again; every Verilator model compiles Verilator's own runtime
+again. With ccache every repeat is a cache hit (measured: a LiteX sim build after another
+one of a different configuration, 53.5 -> 22.1 CPU s, 95 % hits; docs/simulation.md).
+
+The cache is ``build/ccache`` (ignored). ``CCACHE_BASEDIR`` is the build's own folder, so the
+paths inside it are hashed relative to the compiler's working directory and two builds in
+different folders share their objects; the working directory itself is not hashed
+(``CCACHE_NOHASHDIR``: only debug-info paths differ, which nothing here reads). A machine
+without ccache builds as before (scripts/setup.sh installs it); ``ROBOY_CCACHE=0`` turns it
+off; ``ROBOY_CCACHE_DIR`` puts the cache elsewhere (the benches' cold builds: an empty one)."""
+import functools
+import os
+import shutil
+from contextlib import contextmanager
+
+__all__ = ["CACHE_DIR", "enabled", "env", "for_build", "variables", "cached_compiles"]
+
+CACHE_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                         "build", "ccache")
+
+
+def enabled():
+    """True when builds go through ccache: installed and not turned off by ROBOY_CCACHE=0."""
+    flag = os.environ.get("ROBOY_CCACHE", "1")
+    if flag not in ("0", "1"):
+        raise ValueError(f"ROBOY_CCACHE must be 0 or 1, not {flag!r}")
+    return flag == "1" and shutil.which("ccache") is not None
+
+
+def variables(base):
+    """The environment variables for a build in folder ``base`` ({} without ccache):
+    CCACHE for LiteX's software Makefiles (also its meson cross file for picolibc), OBJCACHE
+    for Verilator's verilated.mk."""
+    if not enabled():
+        return {}
+    return {"CCACHE": "ccache", "OBJCACHE": "ccache",
+            "CCACHE_DIR": os.environ.get("ROBOY_CCACHE_DIR", CACHE_DIR),
+            "CCACHE_BASEDIR": os.path.abspath(str(base)), "CCACHE_NOHASHDIR": "1"}
+
+
+def env(base):
+    """A copy of os.environ with variables(base): for a subprocess of our own."""
+    return dict(os.environ, **variables(base))
+
+
+@contextmanager
+def for_build(base):
+    """os.environ with variables(base) while a build runs in this process (LiteX's Builder
+    starts its makes itself); the previous values are restored after it."""
+    new = variables(base)
+    old = {k: os.environ.get(k) for k in new}
+    os.environ.update(new)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def cached_compiles(fn):
+    """Decorator for a build function whose first argument is its output folder: its
+    compiles go through ccache with that folder as the base (for_build)."""
+    @functools.wraps(fn)
+    def build(out_dir, *args, **kw):
+        with for_build(out_dir):
+            return fn(out_dir, *args, **kw)
+    return build
