@@ -2,13 +2,16 @@
 
 Why: a cold `make test` builds eight LiteX SoCs, and each compiles the same picolibc, LiteX
 BIOS libraries and sim modules again; every Verilator model compiles Verilator's own runtime
-again. With ccache every repeat is a cache hit (measured: a LiteX sim build after another
-one of a different configuration, 53.5 -> 22.1 CPU s, 95 % hits; docs/simulation.md).
+again. With ccache every repeat is a cache hit (measured, docs/simulation.md: the `make sim`
+SoC built after a POWERLINK sim SoC 92.7 -> 64.3 CPU s; a build that finds nothing in the
+cache pays 7 s more, in ccache's depend mode - its preprocessor mode cost 14 s).
 
 The cache is ``build/ccache`` (ignored). ``CCACHE_BASEDIR`` is the build's own folder, so the
 paths inside it are hashed relative to the compiler's working directory and two builds in
 different folders share their objects; the working directory itself is not hashed
-(``CCACHE_NOHASHDIR``: only debug-info paths differ, which nothing here reads). A machine
+(``CCACHE_NOHASHDIR``: only debug-info paths differ, which nothing here reads); depend mode
+(``CCACHE_DEPEND``) takes the headers from the compiler's -MD output instead of running the
+preprocessor a second time (every compile here writes one; others fall back). A machine
 without ccache builds as before (scripts/setup.sh installs it); ``ROBOY_CCACHE=0`` turns it
 off; ``ROBOY_CCACHE_DIR`` puts the cache elsewhere (the benches' cold builds: an empty one)."""
 import functools
@@ -38,7 +41,8 @@ def variables(base):
         return {}
     return {"CCACHE": "ccache", "OBJCACHE": "ccache",
             "CCACHE_DIR": os.environ.get("ROBOY_CCACHE_DIR", CACHE_DIR),
-            "CCACHE_BASEDIR": os.path.abspath(str(base)), "CCACHE_NOHASHDIR": "1"}
+            "CCACHE_BASEDIR": os.path.abspath(str(base)), "CCACHE_NOHASHDIR": "1",
+            "CCACHE_DEPEND": "1"}
 
 
 def env(base):
