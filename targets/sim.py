@@ -189,6 +189,12 @@ VERIL_CPP = os.path.join(REPO, "sim", "verilator", "veril.cpp")
 # on the compile line, so it overrides LiteX's -O3. -O2: 23 % more cycles/s than -Os for 6 %
 # more compile time in the same `make bench` run (docs/simulation.md).
 OPT_FAST = "-O2"
+# The model's slow path (constructors, initial/settle evaluation: run once) at -O1 instead of
+# the -O3 it inherits from LiteX's CFLAGS, and no debug info (LiteX adds -ggdb) for either:
+# the generated code is the same, its C++ compile 19 % cheaper (docs/simulation.md). A build
+# for gdb or `perf annotate` can drop the -g0 here.
+OPT_SLOW = "-O1"
+NO_DEBUG = "-g0"
 
 
 def _make_overrides(trace, opt_fast=None):
@@ -197,7 +203,8 @@ def _make_overrides(trace, opt_fast=None):
     it on the verilator line) unless ``trace``. Measured in docs/simulation.md: tracing compiled
     in doubles the C++ compile time and costs ~25 % of the run time even with no VCD written.
     ``opt_fast``: the fast path's C++ optimisation flag (default OPT_FAST)."""
-    over = [f'SRCS_SIM_CPP="sim_init.cpp {VERIL_CPP}"', f"OPT_FAST={opt_fast or OPT_FAST}"]
+    over = [f'SRCS_SIM_CPP="sim_init.cpp {VERIL_CPP}"',
+            f'OPT_FAST="{opt_fast or OPT_FAST} {NO_DEBUG}"', f'OPT_SLOW="{OPT_SLOW} {NO_DEBUG}"']
     if not trace:
         over.append("INC_DIR=--no-trace")
     return " ".join(over)
