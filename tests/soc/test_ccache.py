@@ -42,6 +42,7 @@ def test_builds_in_two_folders_share_objects(tmp_path, monkeypatch):
 def test_a_changed_header_is_a_miss(tmp_path, monkeypatch):
     """The shared objects are keyed by content: the second build's own header differs."""
     monkeypatch.setenv("ROBOY_CCACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.delenv("ROBOY_CCACHE", raising=False)
     for name, answer in (("first", 42), ("second", 43)):
         folder = tmp_path / name
         cmd = _build(folder)
