@@ -40,7 +40,6 @@ import re
 import shutil
 import subprocess
 import sys
-import tempfile
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -49,6 +48,7 @@ sys.path.insert(0, ROOT)
 from cores.powerlink import frames as plf  # noqa: E402
 from cores.powerlink.pcap import read_pcap  # noqa: E402
 from soc.console import Console  # noqa: E402
+from sim import ccache  # noqa: E402
 from targets import plnet  # noqa: E402
 
 BUILD = os.path.join(ROOT, "build", "plnet-bench")
@@ -280,16 +280,8 @@ def main():
             # a cold compile (issue 14's sim.build_s[config=plnet]): the model's C++ is removed
             # and compiled with an empty ccache (the tests' build may hold the same objects)
             shutil.rmtree(os.path.join(build, "gateware", "obj_dir"), ignore_errors=True)
-            old = os.environ.get("ROBOY_CCACHE_DIR")
-            with tempfile.TemporaryDirectory(prefix="roboy-bench-ccache-") as cache:
-                os.environ["ROBOY_CCACHE_DIR"] = cache
-                try:
-                    plnet.build(build, n_cns=N, port=PORT,
-                                log=lambda m: print(m, file=sys.stderr))
-                finally:
-                    os.environ.pop("ROBOY_CCACHE_DIR", None)
-                    if old is not None:
-                        os.environ["ROBOY_CCACHE_DIR"] = old
+            with ccache.empty_cache():
+                plnet.build(build, n_cns=N, port=PORT, log=lambda m: print(m, file=sys.stderr))
             bench("sim.build_s[config=plnet]", time.time() - t0, "s")
     except Exception as e:             # noqa: BLE001 - reported, nothing to run
         bench_fail("plnet.build", f"{type(e).__name__}: {e}")

@@ -86,26 +86,19 @@ def sim_figures(tag, cfg, repeat=False):
     ``repeat``: then the same build into a second folder with that cache filled (what each
     further build of a `make test` costs: sim.build_s[...,ccache=warm])."""
     cold = tempfile.mkdtemp(prefix=f"roboy-bench-sim-{tag}-")
-    cache = tempfile.mkdtemp(prefix="roboy-bench-ccache-")
-    old = os.environ.get("ROBOY_CCACHE_DIR")
-    os.environ["ROBOY_CCACHE_DIR"] = cache
     try:
-        t0 = time.time()
-        sim.build(cold, log=quiet, **cfg)         # includes picolibc, BIOS libs, Verilator
-        bench(f"sim.build_s{_sfx(tag)}", f"{time.time() - t0:.1f}", "s")
-        if repeat and ccache.enabled():
-            again = os.path.join(cold, "again")
+        with ccache.empty_cache():
             t0 = time.time()
-            sim.build(again, log=quiet, **cfg)
-            bench(f"sim.build_s{_sfx(tag + ',ccache=warm')}", f"{time.time() - t0:.1f}", "s")
-        boot_and_rate(cold, _sfx(tag), SIM_CYCLES)
+            sim.build(cold, log=quiet, **cfg)         # includes picolibc, BIOS libs, Verilator
+            bench(f"sim.build_s{_sfx(tag)}", f"{time.time() - t0:.1f}", "s")
+            if repeat and ccache.enabled():
+                again = os.path.join(cold, "again")
+                t0 = time.time()
+                sim.build(again, log=quiet, **cfg)
+                bench(f"sim.build_s{_sfx(tag + ',ccache=warm')}", f"{time.time() - t0:.1f}", "s")
+            boot_and_rate(cold, _sfx(tag), SIM_CYCLES)
     finally:
-        if old is None:
-            os.environ.pop("ROBOY_CCACHE_DIR", None)
-        else:
-            os.environ["ROBOY_CCACHE_DIR"] = old
         shutil.rmtree(cold, ignore_errors=True)
-        shutil.rmtree(cache, ignore_errors=True)
 
 
 def smoke_figures():
@@ -154,7 +147,8 @@ def main(argv=None):
     if args.smoke:
         cases = [("sim[smoke]", smoke_figures)]
     else:
-        cases = [(f"sim[{tag}]", lambda tag=tag, cfg=cfg: sim_figures(tag, cfg, tag == "config=full"))
+        cases = [(f"sim[{tag}]",
+                  lambda tag=tag, cfg=cfg: sim_figures(tag, cfg, repeat=tag == "config=full"))
                  for tag, cfg in CONFIGS.items()] + [("de10nano", de10nano_figures)]
     try:
         failed = run_cases(cases)

@@ -17,9 +17,11 @@ off; ``ROBOY_CCACHE_DIR`` puts the cache elsewhere (the benches' cold builds: an
 import functools
 import os
 import shutil
+import tempfile
 from contextlib import contextmanager
 
-__all__ = ["CACHE_DIR", "enabled", "env", "for_build", "variables", "cached_compiles"]
+__all__ = ["CACHE_DIR", "cached_compiles", "empty_cache", "enabled", "env", "for_build",
+           "variables"]
 
 CACHE_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                          "build", "ccache")
@@ -51,10 +53,8 @@ def env(base):
 
 
 @contextmanager
-def for_build(base):
-    """os.environ with variables(base) while a build runs in this process (LiteX's Builder
-    starts its makes itself); the previous values are restored after it."""
-    new = variables(base)
+def _environ(new):
+    """os.environ with ``new`` while the block runs; the previous values restored after it."""
     old = {k: os.environ.get(k) for k in new}
     os.environ.update(new)
     try:
@@ -65,6 +65,21 @@ def for_build(base):
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+
+
+def for_build(base):
+    """os.environ with variables(base) while a build runs in this process (LiteX's Builder
+    starts its makes itself)."""
+    return _environ(variables(base))
+
+
+@contextmanager
+def empty_cache():
+    """Builds inside the block use a new, empty cache (a cold build's figure in the benches,
+    whatever the tests' cache holds); it is removed after the block."""
+    with tempfile.TemporaryDirectory(prefix="roboy-ccache-") as d, \
+            _environ({"ROBOY_CCACHE_DIR": d}):
+        yield d
 
 
 def cached_compiles(fn):
