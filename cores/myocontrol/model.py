@@ -173,11 +173,12 @@ class Plant(wiring.Component):
         damp = Signal(signed(64))       # vm * k_damp >> 16 of the current vm
         fs = Signal(signed(64))         # spring force of the current stretch
         ldamp = Signal(signed(64))      # vl * l_damp >> 16 of the current vl
-        stretch = Signal(signed(64))    # xm - xl
-        vel = Signal(signed(16))
+        vel = Signal(signed(16))        # the velocity word of the current vm
 
         drive = Signal(signed(64))
         m.d.comb += drive.eq(self.pwm * p.k_pwm - damp)
+        stretch = Signal(signed(64))
+        m.d.comb += stretch.eq(xm - xl)
         vm_n = Signal(signed(48))
         m.d.comb += vm_n.eq(vm + ((drive - fs) >> p.j_shift))
         xm_n = Signal(signed(64))
@@ -195,7 +196,6 @@ class Plant(wiring.Component):
         m.d.comb += self.stepped.eq(timer == p.step_cycles - 1)
         with m.If(self.stepped):
             m.d.sync += [timer.eq(0), vm.eq(vm_n), xm.eq(xm_n), xl.eq(xl_n), vl.eq(vl_n),
-                         stretch.eq(st_n),
                          damp.eq(prod(vm_n, p.k_damp)),
                          fs.eq(prod(Mux(st_n < 0, 0, st_n), p.k_spring)),
                          ldamp.eq(prod(vl_n, p.l_damp)),
